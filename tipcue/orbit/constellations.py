@@ -1,0 +1,155 @@
+"""Constellation geometries: the paper's ring and string, and Walker-delta.
+
+Satellites are indexed front to back: satellite ``k + 1`` trails satellite ``k`` along the orbit
+(in a string, satellite 0 is the leader). All orbits are circular, so the true anomaly is the
+argument of latitude measured from the ascending node.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import numbers
+
+import numpy as np
+
+from .constants import MU_EARTH_M3_S2, R_EARTH_M
+from .elements import elements_to_state
+
+MIN_ALTITUDE_KM = 200.0
+MAX_ALTITUDE_KM = 2000.0
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Constellation:
+    """Circular orbits of S satellites, as element arrays of shape [S] (angles in radians)."""
+
+    name: str
+    a_m: np.ndarray
+    i_rad: np.ndarray
+    raan_rad: np.ndarray
+    arg_lat_rad: np.ndarray
+
+    @property
+    def n_satellites(self) -> int:
+        return int(self.a_m.shape[0])
+
+    @property
+    def altitude_m(self) -> np.ndarray:
+        return self.a_m - R_EARTH_M
+
+    @property
+    def period_s(self) -> np.ndarray:
+        """Two-body (Keplerian) orbital period of each satellite [s]."""
+        return 2.0 * np.pi * np.sqrt(self.a_m**3 / MU_EARTH_M3_S2)
+
+    def initial_state_eci(self):
+        """ECI position [m] and velocity [m/s] of every satellite at t = 0, arrays [S, 3]."""
+        zeros = np.zeros_like(self.a_m)
+        return elements_to_state(self.a_m, zeros, self.i_rad, self.raan_rad, zeros, self.arg_lat_rad)
+
+
+def _check_count(n_satellites, what: str = "n_satellites") -> int:
+    if isinstance(n_satellites, bool) or not isinstance(n_satellites, numbers.Integral):
+        raise ValueError(f"{what} must be an int >= 1, got {n_satellites!r} ({type(n_satellites).__name__})")
+    if n_satellites < 1:
+        raise ValueError(f"{what} must be an int >= 1, got {n_satellites}")
+    return int(n_satellites)
+
+
+def _check_real(value, name: str, low: float, high: float, unit: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value):
+        raise ValueError(f"{name} must be a finite number in [{low}, {high}] {unit}, got {value!r}")
+    if not low <= value <= high:
+        raise ValueError(f"{name} must be in [{low}, {high}] {unit}, got {value}")
+    return float(value)
+
+
+def _check_altitude(alt_km) -> float:
+    return _check_real(alt_km, "alt_km", MIN_ALTITUDE_KM, MAX_ALTITUDE_KM, "km")
+
+
+def _build(name, n, alt_km, inc_deg, raan_deg, arg_lat_deg) -> Constellation:
+    a = np.full(n, R_EARTH_M + alt_km * 1e3)
+    return Constellation(
+        name=name,
+        a_m=a,
+        i_rad=np.full(n, math.radians(inc_deg)),
+        raan_rad=np.mod(np.radians(np.broadcast_to(np.asarray(raan_deg, dtype=float), (n,))), 2 * np.pi),
+        arg_lat_rad=np.mod(np.radians(np.asarray(arg_lat_deg, dtype=float)), 2 * np.pi),
+    )
+
+
+def ring(
+    n_satellites: int,
+    alt_km: float = 800.0,
+    inclination_deg: float = 90.0,
+    raan_deg: float = 0.0,
+    arg_lat0_deg: float = 0.0,
+) -> Constellation:
+    """The paper's ring: S satellites equally spaced in one circular plane (i = 90 deg, 800 km)."""
+    n = _check_count(n_satellites)
+    alt = _check_altitude(alt_km)
+    inc = _check_real(inclination_deg, "inclination_deg", 0.0, 180.0, "deg")
+    raan = _check_real(raan_deg, "raan_deg", -360.0, 360.0, "deg")
+    u0 = _check_real(arg_lat0_deg, "arg_lat0_deg", -360.0, 360.0, "deg")
+    return _build(f"ring-{n}", n, alt, inc, raan, u0 - np.arange(n) * (360.0 / n))
+
+
+def string(
+    n_satellites: int,
+    spacing_deg: float = 10.0,
+    alt_km: float = 800.0,
+    inclination_deg: float = 60.0,
+    raan_deg: float = 0.0,
+    arg_lat0_deg: float = 0.0,
+) -> Constellation:
+    """The paper's string: S satellites 10 deg apart in true anomaly in one plane (i = 60 deg, 800 km).
+
+    Satellite 0 leads; the string may not wrap: ``(S - 1) * spacing_deg < 360``.
+    """
+    n = _check_count(n_satellites)
+    spacing = _check_real(spacing_deg, "spacing_deg", 0.0, 360.0, "deg")
+    if spacing == 0.0:
+        raise ValueError("spacing_deg must be > 0 (two satellites may not share a slot)")
+    if (n - 1) * spacing >= 360.0:
+        max_n = int(math.ceil(360.0 / spacing))
+        raise ValueError(
+            f"a string of {n} satellites {spacing} deg apart would wrap past 360 deg; "
+            f"at that spacing at most {max_n} satellites fit (use ring() for a full circle)"
+        )
+    alt = _check_altitude(alt_km)
+    inc = _check_real(inclination_deg, "inclination_deg", 0.0, 180.0, "deg")
+    raan = _check_real(raan_deg, "raan_deg", -360.0, 360.0, "deg")
+    u0 = _check_real(arg_lat0_deg, "arg_lat0_deg", -360.0, 360.0, "deg")
+    return _build(f"string-{n}", n, alt, inc, raan, u0 - np.arange(n) * spacing)
+
+
+def walker(
+    n_satellites: int,
+    planes: int,
+    phasing: int,
+    inclination_deg: float,
+    alt_km: float,
+    raan0_deg: float = 0.0,
+) -> Constellation:
+    """Walker-delta ``i: T/P/F``: T satellites in P planes with nodes spread over 360 deg.
+
+    Plane p has RAAN ``raan0 + p * 360 / P``; its satellite j sits at argument of latitude
+    ``-j * 360 / (T / P) + p * F * 360 / T`` (so that, as in ring and string, j + 1 trails j).
+    """
+    n = _check_count(n_satellites)
+    n_planes = _check_count(planes, "planes")
+    if n % n_planes:
+        raise ValueError(f"planes must divide n_satellites: {n} satellites cannot fill {n_planes} planes equally")
+    if isinstance(phasing, bool) or not isinstance(phasing, numbers.Integral) or not 0 <= phasing < n_planes:
+        raise ValueError(f"phasing must be an int in [0, planes - 1] = [0, {n_planes - 1}], got {phasing!r}")
+    inc = _check_real(inclination_deg, "inclination_deg", 0.0, 180.0, "deg")
+    alt = _check_altitude(alt_km)
+    raan0 = _check_real(raan0_deg, "raan0_deg", -360.0, 360.0, "deg")
+    per_plane = n // n_planes
+    p = np.repeat(np.arange(n_planes), per_plane)
+    j = np.tile(np.arange(per_plane), n_planes)
+    raan = raan0 + p * (360.0 / n_planes)
+    arg_lat = -j * (360.0 / per_plane) + p * phasing * (360.0 / n)
+    return _build(f"walker-{inc:g}:{n}/{n_planes}/{int(phasing)}", n, alt, inc, raan, arg_lat)

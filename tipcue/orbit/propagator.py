@@ -1,0 +1,264 @@
+"""Propagation of all satellites at once: two-body + J2 (+ optional exponential drag).
+
+``propagate`` integrates the stacked state of S satellites with scipy's DOP853 (an adaptive
+8th-order Dormand-Prince method with 7th-order dense output) and evaluates it at the requested
+times. ``Ephemeris`` precomputes a whole episode on a uniform grid (position, velocity and
+acceleration every ``step_s`` seconds) and interpolates it at any time with a quintic Hermite
+polynomial, whose error at the default 30 s grid is below a millimetre (see tests and README).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from .constants import J2_EARTH, MU_EARTH_M3_S2, OMEGA_EARTH_RAD_S, R_EARTH_M
+
+#: Integrator tolerances. rtol 1e-11: two-body energy to ~1e-11 relative and position to < 1 mm
+#: (against rtol 1e-13) over 15 orbits of a 800 km orbit, at 0.5 s of CPU for 36 satellites.
+DEFAULT_RTOL = 1e-11
+DEFAULT_ATOL = 1e-6
+#: Ephemeris grid step [s]: quintic Hermite at 30 s interpolates LEO to < 1 mm.
+DEFAULT_EPHEMERIS_STEP_S = 30.0
+
+
+@dataclasses.dataclass(frozen=True)
+class DragModel:
+    """Exponential atmosphere and a cannonball satellite (drag is off unless one is given).
+
+    ``rho = rho0_kg_m3 * exp(-(h - h0_m) / scale_height_m)`` with ``h`` the height above the
+    spherical Earth; acceleration ``-0.5 rho cd area_m2 / mass_kg |v_rel| v_rel`` with ``v_rel``
+    the velocity relative to the co-rotating atmosphere. Defaults are BSK-RL's (sea-level density
+    1.22 kg/m^3, 8 km scale height, Cd 2.2; the bus's largest face 1.04 x 1.58 m and 330 kg): at
+    800 km they give a negligible force, as in the reference simulator.
+    """
+
+    rho0_kg_m3: float = 1.22
+    h0_m: float = 0.0
+    scale_height_m: float = 8000.0
+    cd: float = 2.2
+    area_m2: float = 1.04 * 1.58
+    mass_kg: float = 330.0
+
+    def __post_init__(self):
+        for name in ("rho0_kg_m3", "scale_height_m", "cd", "area_m2", "mass_kg"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0.0):
+                raise ValueError(f"DragModel.{name} must be finite and > 0, got {value!r}")
+        if not math.isfinite(self.h0_m):
+            raise ValueError(f"DragModel.h0_m must be finite, got {self.h0_m!r}")
+
+    def density_kg_m3(self, r_m: np.ndarray) -> np.ndarray:
+        """Density at radii ``r_m`` [m] from the Earth's centre."""
+        return self.rho0_kg_m3 * np.exp(-(r_m - R_EARTH_M - self.h0_m) / self.scale_height_m)
+
+
+def acceleration_eci(r_eci_m, v_eci_m_s, j2: bool = True, drag: DragModel | None = None) -> np.ndarray:
+    """Acceleration [m/s^2] of states ``[..., 3]``: point mass, J2 and (if given) drag."""
+    r = np.asarray(r_eci_m, dtype=float)
+    x, y, z = r[..., 0], r[..., 1], r[..., 2]
+    r2 = x * x + y * y + z * z
+    r_mag = np.sqrt(r2)
+    radial = -MU_EARTH_M3_S2 / (r2 * r_mag)
+    if j2:
+        # a_J2 = k [x (1 - f), y (1 - f), z (3 - f)] = k (1 - f) r + 2 k z e_z, f = 5 z^2 / r^2.
+        k = (-1.5 * J2_EARTH * MU_EARTH_M3_S2 * R_EARTH_M**2) / (r2 * r2 * r_mag)
+        radial = radial + k * (1.0 - 5.0 * z * z / r2)
+        acc = radial[..., None] * r
+        acc[..., 2] += 2.0 * k * z
+    else:
+        acc = radial[..., None] * r
+    if drag is not None:
+        v = np.asarray(v_eci_m_s, dtype=float)
+        v_rel = v.copy()
+        v_rel[..., 0] += OMEGA_EARTH_RAD_S * y
+        v_rel[..., 1] -= OMEGA_EARTH_RAD_S * x
+        speed = np.linalg.norm(v_rel, axis=-1)
+        k_drag = -0.5 * drag.density_kg_m3(r_mag) * drag.cd * drag.area_m2 / drag.mass_kg * speed
+        acc += k_drag[..., None] * v_rel
+    return acc
+
+
+def _check_states(r0_eci_m, v0_eci_m_s):
+    r0 = np.asarray(r0_eci_m, dtype=float)
+    v0 = np.asarray(v0_eci_m_s, dtype=float)
+    if r0.ndim != 2 or r0.shape[1] != 3 or r0.shape[0] < 1:
+        raise ValueError(f"r0_eci_m must have shape [S, 3] with S >= 1, got {r0.shape}")
+    if v0.shape != r0.shape:
+        raise ValueError(f"v0_eci_m_s must have the shape of r0_eci_m {r0.shape}, got {v0.shape}")
+    if not (np.all(np.isfinite(r0)) and np.all(np.isfinite(v0))):
+        raise ValueError("r0_eci_m and v0_eci_m_s must be finite (found NaN or inf)")
+    if np.any(np.linalg.norm(r0, axis=1) <= R_EARTH_M):
+        raise ValueError("every r0_eci_m must lie above the Earth's surface (|r| > R_EARTH_M)")
+    return r0, v0
+
+
+def _check_times(t_s) -> np.ndarray:
+    t = np.asarray(t_s, dtype=float)
+    if t.ndim != 1 or t.size == 0:
+        raise ValueError(f"t_s must be a non-empty 1-D array of times [s], got shape {t.shape}")
+    if not np.all(np.isfinite(t)) or np.any(t < 0.0):
+        raise ValueError("t_s must be finite and >= 0 (seconds after the initial state)")
+    return t
+
+
+def _integrate(r0, v0, t_sorted, j2, drag, rtol, atol):
+    """DOP853 on the stacked state; returns y of shape [S, 6, T] at sorted times ``t_sorted``."""
+    n_sat = r0.shape[0]
+    y0 = np.concatenate([r0, v0], axis=1).reshape(-1)
+
+    def rhs(_t, y):
+        state = y.reshape(n_sat, 6)
+        dy = np.empty_like(state)
+        dy[:, :3] = state[:, 3:]
+        dy[:, 3:] = acceleration_eci(state[:, :3], state[:, 3:], j2=j2, drag=drag)
+        return dy.reshape(-1)
+
+    t_end = float(t_sorted[-1])
+    if t_end == 0.0:
+        return np.repeat(y0.reshape(n_sat, 6)[:, :, None], t_sorted.size, axis=2)
+    sol = solve_ivp(rhs, (0.0, t_end), y0, method="DOP853", t_eval=t_sorted, rtol=rtol, atol=atol)
+    if not sol.success:
+        raise RuntimeError(f"orbit propagation failed: {sol.message}")
+    return sol.y.reshape(n_sat, 6, t_sorted.size)
+
+
+def propagate(
+    r0_eci_m,
+    v0_eci_m_s,
+    t_s,
+    j2: bool = True,
+    drag: DragModel | None = None,
+    rtol: float = DEFAULT_RTOL,
+    atol: float = DEFAULT_ATOL,
+):
+    """Propagate S satellites from their states at t = 0 to the times ``t_s``.
+
+    Parameters
+    ----------
+    r0_eci_m, v0_eci_m_s : arrays [S, 3]
+        Initial ECI positions [m] and velocities [m/s].
+    t_s : array [T]
+        Times [s] after the initial state, >= 0, in any order.
+    j2 : bool
+        Include the J2 zonal harmonic (on by default).
+    drag : DragModel or None
+        Exponential-atmosphere drag (off by default).
+
+    Returns
+    -------
+    (r_eci_m, v_eci_m_s) : arrays [S, T, 3]
+    """
+    r0, v0 = _check_states(r0_eci_m, v0_eci_m_s)
+    t = _check_times(t_s)
+    t_unique, inverse = np.unique(t, return_inverse=True)
+    y = _integrate(r0, v0, t_unique, j2, drag, rtol, atol)[:, :, inverse]
+    return np.moveaxis(y[:, :3], 1, 2), np.moveaxis(y[:, 3:], 1, 2)
+
+
+def _hermite5_weights(s: np.ndarray):
+    """Quintic Hermite basis (position) and its s-derivative, for samples at s in [0, 1]."""
+    s2 = s * s
+    s3 = s2 * s
+    s4 = s3 * s
+    s5 = s4 * s
+    w = (
+        1.0 - 10.0 * s3 + 15.0 * s4 - 6.0 * s5,  # p0
+        s - 6.0 * s3 + 8.0 * s4 - 3.0 * s5,  # h v0
+        0.5 * s2 - 1.5 * s3 + 1.5 * s4 - 0.5 * s5,  # h^2 a0
+        10.0 * s3 - 15.0 * s4 + 6.0 * s5,  # p1
+        -4.0 * s3 + 7.0 * s4 - 3.0 * s5,  # h v1
+        0.5 * s3 - s4 + 0.5 * s5,  # h^2 a1
+    )
+    dw = (
+        -30.0 * s2 + 60.0 * s3 - 30.0 * s4,
+        1.0 - 18.0 * s2 + 32.0 * s3 - 15.0 * s4,
+        s - 4.5 * s2 + 6.0 * s3 - 2.5 * s4,
+        30.0 * s2 - 60.0 * s3 + 30.0 * s4,
+        -12.0 * s2 + 28.0 * s3 - 15.0 * s4,
+        1.5 * s2 - 4.0 * s3 + 2.5 * s4,
+    )
+    return w, dw
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Ephemeris:
+    """A precomputed ephemeris of S satellites on a uniform time grid, interpolable at any time.
+
+    Build it with :meth:`compute`. Arrays are stored time-major (``[K, S, 3]``) so that the state of
+    every satellite at one instant is contiguous.
+    """
+
+    step_s: float
+    duration_s: float
+    r_eci_m: np.ndarray  # [K, S, 3]
+    v_eci_m_s: np.ndarray  # [K, S, 3]
+    a_eci_m_s2: np.ndarray  # [K, S, 3]
+
+    @classmethod
+    def compute(
+        cls,
+        r0_eci_m,
+        v0_eci_m_s,
+        duration_s: float,
+        step_s: float = DEFAULT_EPHEMERIS_STEP_S,
+        j2: bool = True,
+        drag: DragModel | None = None,
+    ) -> "Ephemeris":
+        """Integrate from t = 0 to ``duration_s`` and sample every ``step_s`` seconds."""
+        if not (math.isfinite(duration_s) and duration_s > 0.0):
+            raise ValueError(f"duration_s must be finite and > 0, got {duration_s!r}")
+        if not (math.isfinite(step_s) and 0.0 < step_s <= 120.0):
+            raise ValueError(f"step_s must be in (0, 120] s (the interpolation's validity), got {step_s!r}")
+        r0, v0 = _check_states(r0_eci_m, v0_eci_m_s)
+        n_steps = int(math.ceil(duration_s / step_s - 1e-9))
+        t_grid = np.arange(n_steps + 1) * step_s
+        y = _integrate(r0, v0, t_grid, j2, drag, DEFAULT_RTOL, DEFAULT_ATOL)  # [S, 6, K]
+        r = np.ascontiguousarray(np.transpose(y[:, :3], (2, 0, 1)))
+        v = np.ascontiguousarray(np.transpose(y[:, 3:], (2, 0, 1)))
+        a = acceleration_eci(r, v, j2=j2, drag=drag)
+        for arr in (r, v, a):
+            arr.flags.writeable = False
+        return cls(step_s=float(step_s), duration_s=float(t_grid[-1]), r_eci_m=r, v_eci_m_s=v, a_eci_m_s2=a)
+
+    @property
+    def n_satellites(self) -> int:
+        return self.r_eci_m.shape[1]
+
+    @property
+    def t_grid_s(self) -> np.ndarray:
+        return np.arange(self.r_eci_m.shape[0]) * self.step_s
+
+    def at(self, t_s):
+        """ECI position [m] and velocity [m/s] at time(s) ``t_s`` in [0, duration_s].
+
+        A scalar time gives arrays [S, 3]; a 1-D array of T times gives [S, T, 3] (the layout of
+        :func:`propagate`); use :meth:`at_time_major` for [T, S, 3].
+        """
+        scalar = np.ndim(t_s) == 0
+        r, v = self.at_time_major(np.atleast_1d(t_s))
+        if scalar:
+            return r[0], v[0]
+        return np.swapaxes(r, 0, 1), np.swapaxes(v, 0, 1)
+
+    def at_time_major(self, t_s):
+        """Like :meth:`at` for a 1-D array of times, returning arrays [T, S, 3]."""
+        t = np.asarray(t_s, dtype=float)
+        if t.ndim != 1:
+            raise ValueError(f"t_s must be a scalar or a 1-D array, got shape {t.shape}")
+        if not np.all(np.isfinite(t)) or np.any(t < 0.0) or np.any(t > self.duration_s):
+            raise ValueError(f"ephemeris times must lie in [0, {self.duration_s}] s")
+        h = self.step_s
+        k = np.minimum((t // h).astype(np.intp), self.r_eci_m.shape[0] - 2)
+        s = ((t - k * h) / h)[:, None, None]
+        w, dw = _hermite5_weights(s)
+        r0, r1 = self.r_eci_m[k], self.r_eci_m[k + 1]
+        v0, v1 = self.v_eci_m_s[k], self.v_eci_m_s[k + 1]
+        a0, a1 = self.a_eci_m_s2[k], self.a_eci_m_s2[k + 1]
+        h2 = h * h
+        r = w[0] * r0 + w[1] * h * v0 + w[2] * h2 * a0 + w[3] * r1 + w[4] * h * v1 + w[5] * h2 * a1
+        v = (dw[0] * r0 + dw[3] * r1) / h + dw[1] * v0 + dw[4] * v1 + (dw[2] * a0 + dw[5] * a1) * h
+        return r, v
