@@ -21,6 +21,7 @@ from .frames import (
     latlon_to_ecef,
     rotation_eci_to_ecef,
 )
+from .groundtrack import NodeCrossings, ascending_nodes, subsatellite_points
 from .propagator import DragModel, Ephemeris, acceleration_eci, propagate
 
 __all__ = [
@@ -51,6 +52,9 @@ __all__ = [
     "hill_dcm",
     "latlon_to_ecef",
     "rotation_eci_to_ecef",
+    "NodeCrossings",
+    "ascending_nodes",
+    "subsatellite_points",
     "DragModel",
     "Ephemeris",
     "acceleration_eci",
