@@ -159,29 +159,25 @@ def propagate(
     return np.moveaxis(y[:, :3], 1, 2), np.moveaxis(y[:, 3:], 1, 2)
 
 
+#: The quintic Hermite interpolant in monomial form: row i is the basis function weighting
+#: (r0, h v0, h^2 a0, r1, h v1, h^2 a1)[i], column m its coefficient of s^m, s in [0, 1] across an
+#: interval of length h. The one definition of the ephemeris' interpolant.
+HERMITE5_MONOMIAL = np.array([
+    [1.0, 0.0, 0.0, -10.0, 15.0, -6.0],
+    [0.0, 1.0, 0.0, -6.0, 8.0, -3.0],
+    [0.0, 0.0, 0.5, -1.5, 1.5, -0.5],
+    [0.0, 0.0, 0.0, 10.0, -15.0, 6.0],
+    [0.0, 0.0, 0.0, -4.0, 7.0, -3.0],
+    [0.0, 0.0, 0.0, 0.5, -1.0, 0.5],
+])
+_POWERS = np.arange(6)
+
+
 def _hermite5_weights(s: np.ndarray):
-    """Quintic Hermite basis (position) and its s-derivative, for samples at s in [0, 1]."""
-    s2 = s * s
-    s3 = s2 * s
-    s4 = s3 * s
-    s5 = s4 * s
-    w = (
-        1.0 - 10.0 * s3 + 15.0 * s4 - 6.0 * s5,  # p0
-        s - 6.0 * s3 + 8.0 * s4 - 3.0 * s5,  # h v0
-        0.5 * s2 - 1.5 * s3 + 1.5 * s4 - 0.5 * s5,  # h^2 a0
-        10.0 * s3 - 15.0 * s4 + 6.0 * s5,  # p1
-        -4.0 * s3 + 7.0 * s4 - 3.0 * s5,  # h v1
-        0.5 * s3 - s4 + 0.5 * s5,  # h^2 a1
-    )
-    dw = (
-        -30.0 * s2 + 60.0 * s3 - 30.0 * s4,
-        1.0 - 18.0 * s2 + 32.0 * s3 - 15.0 * s4,
-        s - 4.5 * s2 + 6.0 * s3 - 2.5 * s4,
-        30.0 * s2 - 60.0 * s3 + 30.0 * s4,
-        -12.0 * s2 + 28.0 * s3 - 15.0 * s4,
-        1.5 * s2 - 4.0 * s3 + 2.5 * s4,
-    )
-    return w, dw
+    """Basis weights [T, 6] of the interpolant and of its s-derivative at ``s`` [T] in [0, 1]."""
+    p = s[:, None] ** _POWERS
+    dp = _POWERS * (s[:, None] ** np.maximum(_POWERS - 1, 0))
+    return p @ HERMITE5_MONOMIAL.T, dp @ HERMITE5_MONOMIAL.T
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -232,6 +228,19 @@ class Ephemeris:
     def t_grid_s(self) -> np.ndarray:
         return np.arange(self.r_eci_m.shape[0]) * self.step_s
 
+    def interval_polynomials(self) -> np.ndarray:
+        """Monomial coefficients [6, 3, (K - 1) * S] of every satellite's position on every grid interval.
+
+        ``r_eci(t) = sum_m c[m, :, k * S + s] x^m`` with ``k`` the interval and ``x = t / step_s - k``:
+        the interpolant of :meth:`at_time_major`, in a form that evaluates one (time, satellite) pair
+        per column with a single gather (used by the access-window search).
+        """
+        h = self.step_s
+        r, v, a = self.r_eci_m, self.v_eci_m_s, self.a_eci_m_s2
+        basis = np.stack([r[:-1], h * v[:-1], h * h * a[:-1], r[1:], h * v[1:], h * h * a[1:]])  # [6, K-1, S, 3]
+        coeffs = np.einsum("im,iksc->mcks", HERMITE5_MONOMIAL, basis).reshape(6, 3, -1)
+        return np.ascontiguousarray(coeffs)
+
     def at(self, t_s):
         """ECI position [m] and velocity [m/s] at time(s) ``t_s`` in [0, duration_s].
 
@@ -253,12 +262,13 @@ class Ephemeris:
             raise ValueError(f"ephemeris times must lie in [0, {self.duration_s}] s")
         h = self.step_s
         k = np.minimum((t // h).astype(np.intp), self.r_eci_m.shape[0] - 2)
-        s = ((t - k * h) / h)[:, None, None]
-        w, dw = _hermite5_weights(s)
+        w, dw = _hermite5_weights((t - k * h) / h)
+        w = w[:, :, None, None]
+        dw = dw[:, :, None, None]
         r0, r1 = self.r_eci_m[k], self.r_eci_m[k + 1]
         v0, v1 = self.v_eci_m_s[k], self.v_eci_m_s[k + 1]
         a0, a1 = self.a_eci_m_s2[k], self.a_eci_m_s2[k + 1]
         h2 = h * h
-        r = w[0] * r0 + w[1] * h * v0 + w[2] * h2 * a0 + w[3] * r1 + w[4] * h * v1 + w[5] * h2 * a1
-        v = (dw[0] * r0 + dw[3] * r1) / h + dw[1] * v0 + dw[4] * v1 + (dw[2] * a0 + dw[5] * a1) * h
+        r = w[:, 0] * r0 + w[:, 1] * (h * v0) + w[:, 2] * (h2 * a0) + w[:, 3] * r1 + w[:, 4] * (h * v1) + w[:, 5] * (h2 * a1)
+        v = (dw[:, 0] * r0 + dw[:, 3] * r1) / h + dw[:, 1] * v0 + dw[:, 4] * v1 + (dw[:, 2] * a0 + dw[:, 5] * a1) * h
         return r, v

@@ -1,0 +1,138 @@
+"""What each satellite knows, and how it hears what the others did.
+
+Each satellite s holds its own known set K_s and imaged set I_s (boolean masks [S, T]). Its own
+scans and images enter them at once; the others' arrive only through the communication model:
+
+* ``free`` (the paper): every ``period_s`` seconds each satellite broadcasts the targets it newly
+  scanned and imaged since its previous broadcast, and every other satellite hears it.
+* ``none``: nothing is ever shared; K_s and I_s evolve only through s's own work.
+* ``range``: as ``free``, but a satellite hears a broadcast only when the two satellites are within
+  ``range_km`` of each other and the line between them clears the Earth (plus ``grazing_height_km``).
+
+Broadcasts carry only the sender's own new work (nothing is relayed), so in ``range`` mode knowledge
+spreads one hop per contact. Broadcast instants are the multiples of ``period_s`` from the epoch.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from ..orbit.constants import R_EARTH_M
+
+COMM_MODES = ("free", "none", "range")
+
+
+@dataclasses.dataclass(frozen=True)
+class CommConfig:
+    mode: str = "free"
+    period_s: float = 50.0
+    range_km: float | None = None
+    grazing_height_km: float = 100.0
+
+    def __post_init__(self):
+        if self.mode not in COMM_MODES:
+            raise ValueError(f"comm mode must be one of {COMM_MODES}, got {self.mode!r}")
+        if not (isinstance(self.period_s, (int, float)) and math.isfinite(self.period_s) and self.period_s > 0):
+            raise ValueError(f"comm period_s must be a finite number > 0, got {self.period_s!r}")
+        if self.mode == "range":
+            if self.range_km is None or not (math.isfinite(self.range_km) and self.range_km > 0):
+                raise ValueError(f"comm mode 'range' needs range_km, a finite number > 0 (got {self.range_km!r})")
+        elif self.range_km is not None:
+            raise ValueError(f"comm range_km is only used with mode 'range' (mode is {self.mode!r})")
+        if not (math.isfinite(self.grazing_height_km) and self.grazing_height_km >= 0):
+            raise ValueError(f"comm grazing_height_km must be finite and >= 0, got {self.grazing_height_km!r}")
+
+
+def line_of_sight_links(r_eci_m: np.ndarray, range_m: float, grazing_radius_m: float = R_EARTH_M) -> np.ndarray:
+    """Boolean [S, S]: pairs closer than ``range_m`` whose joining segment stays above ``grazing_radius_m``.
+
+    The diagonal is False (a satellite does not talk to itself).
+    """
+    r = np.asarray(r_eci_m, dtype=float)
+    d = r[None, :, :] - r[:, None, :]  # d[i, j] = r_j - r_i
+    dist2 = np.sum(d * d, axis=-1)
+    # Closest approach of the segment r_i + s d, s in [0, 1], to the Earth's centre.
+    with np.errstate(invalid="ignore", divide="ignore"):
+        s = np.clip(-np.einsum("ik,ijk->ij", r, d) / dist2, 0.0, 1.0)
+    s = np.nan_to_num(s)
+    closest = r[:, None, :] + s[..., None] * d
+    clear = np.sum(closest * closest, axis=-1) > grazing_radius_m**2
+    links = (dist2 <= range_m**2) & clear
+    np.fill_diagonal(links, False)
+    return links
+
+
+class Knowledge:
+    """Per-satellite known and imaged sets with the communication model that updates them."""
+
+    def __init__(self, n_satellites: int, n_targets: int, comm: CommConfig):
+        self.comm = comm
+        self.n_satellites = n_satellites
+        self.known = np.zeros((n_satellites, n_targets), dtype=bool)  # K_s
+        self.imaged = np.zeros((n_satellites, n_targets), dtype=bool)  # I_s
+        self._pending_known: list[list[np.ndarray]] = [[] for _ in range(n_satellites)]
+        self._pending_imaged: list[list[np.ndarray]] = [[] for _ in range(n_satellites)]
+        self.broadcasts = 0
+
+    def learn_scanned(self, sat: int, targets: np.ndarray) -> np.ndarray:
+        """Add scanned ``targets`` to K_sat at once; returns those that were new to it (queued for broadcast)."""
+        targets = np.unique(np.asarray(targets, dtype=np.intp))
+        new = targets[~self.known[sat, targets]]
+        self.known[sat, new] = True
+        if new.size:
+            self._pending_known[sat].append(new)
+        return new
+
+    def learn_imaged(self, sat: int, targets: np.ndarray) -> None:
+        """Add targets that ``sat`` imaged itself to its I_sat (and K_sat) at once; queued for broadcast."""
+        targets = np.asarray(targets, dtype=np.intp)
+        self.known[sat, targets] = True
+        self.imaged[sat, targets] = True
+        self._pending_imaged[sat].append(targets)
+
+    def has_pending(self) -> bool:
+        return any(self._pending_known) or any(self._pending_imaged)
+
+    def next_broadcast_time_s(self, t_s: float) -> float:
+        """The first broadcast instant strictly after ``t_s`` (inf when nothing is ever shared)."""
+        if self.comm.mode == "none":
+            return math.inf
+        p = self.comm.period_s
+        return (math.floor(t_s / p + 1e-9) + 1) * p
+
+    def broadcast(self, r_eci_m: np.ndarray | None = None) -> np.ndarray:
+        """Deliver every satellite's pending news; returns the boolean [S, S] links used (sender, receiver)."""
+        n = self.n_satellites
+        if self.comm.mode == "none":
+            links = np.zeros((n, n), dtype=bool)
+        elif self.comm.mode == "free":
+            links = ~np.eye(n, dtype=bool)
+        else:
+            if r_eci_m is None:
+                raise ValueError("range-limited communication needs the satellites' positions r_eci_m [S, 3]")
+            links = line_of_sight_links(
+                r_eci_m, self.comm.range_km * 1e3, R_EARTH_M + self.comm.grazing_height_km * 1e3
+            )
+        self.broadcasts += 1
+        if self.comm.mode == "none":
+            # Nothing is shared, but what was pending is no longer news.
+            self._pending_known = [[] for _ in range(n)]
+            self._pending_imaged = [[] for _ in range(n)]
+            return links
+        for sender in range(n):
+            receivers = np.nonzero(links[sender])[0]
+            if receivers.size == 0:
+                continue
+            if self._pending_known[sender]:
+                news = np.concatenate(self._pending_known[sender])
+                self.known[np.ix_(receivers, news)] = True
+            if self._pending_imaged[sender]:
+                news = np.concatenate(self._pending_imaged[sender])
+                self.known[np.ix_(receivers, news)] = True
+                self.imaged[np.ix_(receivers, news)] = True
+        self._pending_known = [[] for _ in range(n)]
+        self._pending_imaged = [[] for _ in range(n)]
+        return links

@@ -1,0 +1,87 @@
+"""Scan coverage: which targets a nadir-pointed scan reveals.
+
+The scanning instrument sees the ground within ``ground_radius_m`` (default 500 km, great-circle)
+of the sub-satellite point. Given the instants at which a satellite was actively scanning with its
+boresight near nadir (which instants qualify is the environment's business), a target is revealed
+when it lies inside that circle at one of those instants *and* had already appeared then.
+
+The check is exact at the given instants (a KD-tree over the target unit vectors proposes
+candidates, the exact central angle decides); pass instants as dense as the scan's time
+resolution (the environment's control step, e.g. 1 s: the ground track moves 6.6 km/s).
+"""
+
+from __future__ import annotations
+
+import numbers
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from tipcue.orbit.constants import R_EARTH_M
+from tipcue.orbit.frames import central_angle_rad
+
+from .geometry import chord_from_central_angle, ground_radius_to_central_angle_rad
+
+#: Default scan field of regard: 500 km ground radius around the sub-satellite point (the paper).
+DEFAULT_SCAN_RADIUS_M = 500e3
+
+
+def scanned_targets(
+    target_tree: cKDTree,
+    appear_time_s,
+    r_sat_ecef_m,
+    t_s,
+    ground_radius_m: float = DEFAULT_SCAN_RADIUS_M,
+) -> np.ndarray:
+    """Indices of the targets revealed by scanning at the instants ``t_s``.
+
+    Parameters
+    ----------
+    target_tree : cKDTree
+        Tree over the target unit vectors (ECEF), from :func:`tipcue.mission.build_target_tree`;
+        build it once per episode.
+    appear_time_s : [T]
+        Appearance times [s] of the targets (any order).
+    r_sat_ecef_m : [K, 3]
+        The satellite's ECEF positions [m] at the scanning instants (above the Earth's surface).
+    t_s : [K]
+        The instants [s].
+    ground_radius_m : float
+        Great-circle radius [m] of the scanned circle around the sub-satellite point, in (0, pi R).
+
+    Returns
+    -------
+    [M] intp, sorted and unique: targets ``j`` with ``central_angle(u_j, r_sat[k]) * R_EARTH_M <=
+    ground_radius_m`` and ``appear_time_s[j] <= t_s[k]`` for some ``k``.
+    """
+    if not isinstance(target_tree, cKDTree) or target_tree.m != 3:
+        raise ValueError("target_tree must be a scipy.spatial.cKDTree over [T, 3] unit vectors (build_target_tree)")
+    n_tgt = target_tree.n
+    appear = np.asarray(appear_time_s, dtype=float)
+    if appear.shape != (n_tgt,):
+        raise ValueError(f"appear_time_s must have shape [{n_tgt}] (one per target in the tree), got {appear.shape}")
+    r = np.asarray(r_sat_ecef_m, dtype=float)
+    if r.ndim != 2 or r.shape[1] != 3:
+        raise ValueError(f"r_sat_ecef_m must have shape [K, 3], got {r.shape}")
+    t = np.asarray(t_s, dtype=float)
+    if t.shape != (r.shape[0],):
+        raise ValueError(f"t_s must have shape [{r.shape[0]}] (one time per position), got {t.shape}")
+    if not (np.all(np.isfinite(r)) and np.all(np.isfinite(t))):
+        raise ValueError("r_sat_ecef_m and t_s must be finite")
+    r_norm = np.linalg.norm(r, axis=1)
+    if np.any(r_norm <= R_EARTH_M):
+        raise ValueError(f"every r_sat_ecef_m must lie above the Earth's surface (|r| > {R_EARTH_M} m)")
+    if (isinstance(ground_radius_m, bool) or not isinstance(ground_radius_m, numbers.Real)
+            or not (np.isfinite(ground_radius_m) and 0.0 < ground_radius_m < np.pi * R_EARTH_M)):
+        raise ValueError(f"ground_radius_m must be in (0, pi * R_EARTH_M) = (0, {np.pi * R_EARTH_M:.0f}) m, "
+                         f"got {ground_radius_m!r}")
+    if r.shape[0] == 0 or n_tgt == 0:
+        return np.zeros(0, dtype=np.intp)
+    lam = float(ground_radius_to_central_angle_rad(ground_radius_m))
+    p = r / r_norm[:, None]
+    # Candidates with a slightly larger chord, then the exact great-circle test.
+    chord = float(chord_from_central_angle(lam)) * (1.0 + 1e-9)
+    hits = target_tree.sparse_distance_matrix(cKDTree(p), chord, output_type="ndarray")
+    j, k = hits["i"], hits["j"]
+    seen = (central_angle_rad(target_tree.data[j], p[k]) <= lam) & (appear[j] <= t[k])
+    return np.unique(j[seen]).astype(np.intp)
