@@ -7,7 +7,13 @@
   Wheels: hinge joints on body x, y, z at the bus centre of mass, so each adds only its own inertia
   (spin Js = 0.0796 kg m^2, transverse Js / 2). |torque| <= 0.2 N m via ctrlrange; the 6000 rpm speed
   limit is enforced by the flight software.
-  The S-satellite model is assembled from this file with mujoco.MjSpec (tipcue.attitude).
+  The S-satellite model is assembled from this file with mujoco.MjSpec (tipcue.attitude.build_model),
+  which prefixes each copy "sat{i}/", sets the options below programmatically (RK4 at the chosen
+  physics step, contact/constraint/gravity/auto-reset off, plus the force elements this model does
+  not have) and, for the physics model, strips geoms, sites, cameras and materials (they only cost
+  kinematics); tipcue.attitude.AttitudeSim.make_visual() keeps them for rendering.
+  Mass properties are read back from the compiled model (tipcue.attitude.satellite_parameters):
+  edit them here, not in Python.
 -->
 <mujoco model="tipcue_satellite">
   <compiler angle="radian" inertiafromgeom="false" autolimits="true"/>
@@ -48,7 +54,9 @@
       <geom name="boresight_ray" type="cylinder" fromto="0 0 0.99 0 0 4.0" size="0.01" material="boresight" group="3"/>
       <camera name="boresight_cam" pos="0 0 1.0" xyaxes="1 0 0 0 -1 0" fovy="20"/>
 
-      <!-- Reaction wheels at the bus centre of mass (drawn outside it so their spin is visible). -->
+      <!-- Reaction wheels at the bus centre of mass (drawn outside it so their spin is visible).
+           Their mass is irrelevant (attitude only, at the centre of mass); their inertia is
+           HR16-like: spin 0.0796 kg m^2 (50 N m s at 6000 rpm), transverse half of that. -->
       <body name="wheel_x" pos="0 0 0">
         <joint name="wheel_x" type="hinge" axis="1 0 0"/>
         <inertial pos="0 0 0" mass="1.0" diaginertia="0.0796 0.0398 0.0398"/>

@@ -1,0 +1,66 @@
+"""The attitude layer: S satellites as one MuJoCo multibody model under Basilisk-style flight software.
+
+* :func:`build_model`: the MJCF satellite (bus, three reaction wheels, panel, imager) assembled S
+  times into one ``MjModel`` with ``mujoco.MjSpec``.
+* :class:`AttitudeSim`: steps all satellites with MRP steering + full nonlinear rate servo,
+  wheel torque and speed limits, per-satellite pointing modes (:class:`PointingMode`: nadir,
+  ground target, inertial hold), attitude/rate errors and the ``settled`` flag.
+* :func:`slew`: one satellite from rest to a fixed inertial attitude, for slew studies and rendering.
+
+Knows nothing of targets' meaning, instruments or RL; uses :mod:`tipcue.orbit` for orbits.
+"""
+
+from .control import ControllerGains, mrp_steering, rate_loop_gain, rate_servo, wheel_motor_torque
+from .model import SatelliteParameters, build_model, satellite_parameters
+from .mrp import (
+    dcm_to_mrp,
+    mrp_subtract,
+    mrp_to_dcm,
+    mrp_to_quat,
+    principal_angle_rad,
+    quat_multiply,
+    quat_to_dcm_NB,
+    quat_to_mrp,
+)
+from .pointing import PointingMode, line_of_sight_reference, nadir_reference, target_reference, two_axis_error
+from .sim import (
+    RPM_TO_RAD_S,
+    AttitudeConfig,
+    AttitudeDivergenceError,
+    AttitudeSim,
+    Trajectory,
+    random_initial_state,
+)
+from .slew import SlewResult, slew
+
+__all__ = [
+    "ControllerGains",
+    "mrp_steering",
+    "rate_loop_gain",
+    "rate_servo",
+    "wheel_motor_torque",
+    "SatelliteParameters",
+    "build_model",
+    "satellite_parameters",
+    "dcm_to_mrp",
+    "mrp_subtract",
+    "mrp_to_dcm",
+    "mrp_to_quat",
+    "principal_angle_rad",
+    "quat_multiply",
+    "quat_to_dcm_NB",
+    "quat_to_mrp",
+    "PointingMode",
+    "line_of_sight_reference",
+    "nadir_reference",
+    "target_reference",
+    "two_axis_error",
+    "RPM_TO_RAD_S",
+    "AttitudeConfig",
+    "AttitudeDivergenceError",
+    "AttitudeSim",
+    "Trajectory",
+    "random_initial_state",
+    "SlewResult",
+    "slew",
+]

@@ -1,0 +1,648 @@
+"""Compiled (numba) flight software and stepping loop, plus the numpy equivalent.
+
+Both back-ends implement one *evaluation* at a control instant ``t_k``: read the state from
+MuJoCo's ``qpos``/``qvel``, form the pointing reference at ``t_k`` (:mod:`tipcue.attitude.pointing`)
+and the attitude error, run the MRP steering law and the rate servo
+(:mod:`tipcue.attitude.control`), apply the wheel limits and write the motor torques into
+``ctrl``. The integral of the rate error is written to ``z_new``; the caller commits it
+(``z[:] = z_new``) only when it then steps the physics, so an evaluation can be repeated without
+side effects.
+
+The numpy back-end takes the reference row ``[S, 9]`` (direction, its angular velocity and that
+rate's derivative, ECI) from :func:`tipcue.attitude.pointing.reference_chunk` on the orbit layer's
+``Ephemeris.at_time_major``. The numba kernel computes the same in the loop, interpolating the
+ephemeris grid with the same quintic Hermite polynomial as :class:`tipcue.orbit.Ephemeris` and the
+same point-mass + J2 acceleration as :func:`tipcue.orbit.acceleration_eci` (the tests hold the two
+to rounding), so the stepping loop needs no numpy work at all.
+
+Other arrays (S satellites): ``modes [S]`` (int64), ``target_ecef [S, 3]``, ``hold_sigma_RN [S, 3]``,
+``z`` / ``z_new [S, 3]``, ``out [S, N_OUT]`` (the evaluation's results, columns below) and
+``params [N_PARAMS]`` (gains and limits, indices below).
+
+The numba loop ``advance_loop_numba`` calls MuJoCo's C ``mj_step`` directly (by its address in the
+``mujoco`` package's library), one physics step at a time, which is exactly what
+``mujoco.mj_step(m, d, nstep=k)`` does, without returning to Python between control steps.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import glob
+import math
+import os
+
+import mujoco
+import numpy as np
+
+from tipcue.orbit import J2_EARTH, MU_EARTH_M3_S2, OMEGA_EARTH_RAD_S, R_EARTH_M
+from tipcue.orbit.propagator import HERMITE5_MONOMIAL as _HERMITE5
+
+from .control import mrp_steering, rate_servo, wheel_motor_torque
+from .pointing import PointingMode, two_axis_error
+
+try:  # numba is optional: without it the numpy back-end is used.
+    import numba
+    from llvmlite import ir
+    from numba import types
+    from numba.extending import intrinsic
+
+    HAVE_NUMBA = True
+except ImportError:  # pragma: no cover - exercised only where numba is absent
+    numba = None
+    HAVE_NUMBA = False
+
+# params indices
+P_K1, P_K3, P_OMEGA_MAX, P_P, P_KI, P_INT_LIMIT, P_FEEDFORWARD, P_DT = range(8)
+P_IX, P_IY, P_IZ, P_JS, P_U_MAX, P_OMEGA_W_MAX, P_SETTLE_TOL, P_DIVERGE_RATE = range(8, 16)
+N_PARAMS = 16
+
+# out columns
+O_SIGMA_BR = 0  # 3
+O_OMEGA_BR = 3  # 3
+O_ERR_NORM = 6
+O_BORESIGHT_N = 7  # 3
+O_U = 10  # 3: motor torque command applied over the next control period [N m]
+O_LR = 13  # 3: required torque L_r before limits [N m]
+O_OMEGA_RN_B = 16  # 3
+O_SETTLED = 19
+N_OUT = 20
+
+# recorded columns (per step and satellite)
+R_SIGMA_BN = 0  # 3
+R_OMEGA_BN = 3  # 3
+R_WHEEL = 6  # 3
+R_ERR_NORM = 9
+R_BORESIGHT_N = 10  # 3
+R_U = 13  # 3
+R_SIGMA_BR = 16  # 3
+N_REC = 19
+
+MODE_NADIR = int(PointingMode.NADIR)
+MODE_TARGET = int(PointingMode.TARGET)
+MODE_HOLD = int(PointingMode.HOLD)
+
+#: Status returned by an evaluation: 0 is fine, ``s + 1`` flags satellite ``s`` as diverged.
+STATUS_OK = 0
+
+# the constants of tipcue.orbit.acceleration_eci, evaluated in the same order
+_MU = MU_EARTH_M3_S2
+_J2_K = -1.5 * J2_EARTH * MU_EARTH_M3_S2 * R_EARTH_M**2
+_OMEGA_E = OMEGA_EARTH_RAD_S
+_OMEGA_E2 = OMEGA_EARTH_RAD_S**2
+
+
+# ----------------------------------------------------------------------------- numpy back-end
+def evaluate_numpy(qpos, qvel, ctrl, ref_row, modes, hold_sigma_RN, z, z_new, out, params, gains):
+    """One evaluation for all satellites against references ``ref_row [S, 9]`` (vectorized numpy)."""
+    n_s = modes.shape[0]
+    q = qpos.reshape(n_s, 7)[:, :4]
+    vel = qvel.reshape(n_s, 6)
+    omega, wheel = vel[:, :3], vel[:, 3:]
+    bad = ~(np.all(np.isfinite(q), axis=1) & np.all(np.isfinite(vel), axis=1))
+    bad |= np.any(np.abs(omega) > params[P_DIVERGE_RATE], axis=1)
+    if np.any(bad):
+        return int(np.flatnonzero(bad)[0]) + 1
+    q = q / np.linalg.norm(q, axis=1, keepdims=True)
+    w, x, y, zq = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+    # R = [NB]; rows of [BN] = columns of R.
+    r = np.empty((n_s, 3, 3))
+    r[:, 0, 0] = 1.0 - 2.0 * (y * y + zq * zq)
+    r[:, 0, 1] = 2.0 * (x * y - w * zq)
+    r[:, 0, 2] = 2.0 * (x * zq + w * y)
+    r[:, 1, 0] = 2.0 * (x * y + w * zq)
+    r[:, 1, 1] = 1.0 - 2.0 * (x * x + zq * zq)
+    r[:, 1, 2] = 2.0 * (y * zq - w * x)
+    r[:, 2, 0] = 2.0 * (x * zq - w * y)
+    r[:, 2, 1] = 2.0 * (y * zq + w * x)
+    r[:, 2, 2] = 1.0 - 2.0 * (x * x + y * y)
+    sigma_br = np.zeros((n_s, 3))
+    omega_rn = np.zeros((n_s, 3))
+    domega_rn = np.zeros((n_s, 3))
+    two_axis = modes != MODE_HOLD
+    if np.any(two_axis):
+        ref = ref_row[two_axis]
+        rt = r[two_axis]
+        d_b = np.einsum("sij,si->sj", rt, ref[:, 0:3])
+        omega_rn[two_axis] = np.einsum("sij,si->sj", rt, ref[:, 3:6])
+        domega_rn[two_axis] = np.einsum("sij,si->sj", rt, ref[:, 6:9])
+        sigma_br[two_axis] = two_axis_error(np.array([0.0, 0.0, 1.0]), d_b)
+    hold = modes == MODE_HOLD
+    if np.any(hold):
+        s_rn = hold_sigma_RN[hold]
+        s2 = np.sum(s_rn * s_rn, axis=1, keepdims=True)
+        r0 = (1.0 - s2) / (1.0 + s2)
+        rv = 2.0 * s_rn / (1.0 + s2)
+        qv = q[hold, 1:]
+        q0 = q[hold, :1]
+        e0 = r0 * q0 + np.sum(rv * qv, axis=1, keepdims=True)
+        ev = r0 * qv - q0 * rv - np.cross(rv, qv)
+        flip = np.where(e0 < 0.0, -1.0, 1.0)
+        sigma_br[hold] = (flip * ev) / (1.0 + flip * e0)
+    omega_ast, omega_ast_p = mrp_steering(sigma_br, gains)
+    inertia = params[P_IX : P_IZ + 1]
+    js = params[P_JS]
+    dt = params[P_DT]
+    lr, z_next = rate_servo(omega, omega_ast, omega_ast_p, omega_rn, domega_rn, wheel, z, dt, inertia, js, gains)
+    u = wheel_motor_torque(lr, wheel, dt, js, params[P_U_MAX], params[P_OMEGA_W_MAX])
+    ctrl[:] = u.reshape(-1)
+    z_new[:] = z_next
+    err = np.linalg.norm(sigma_br, axis=1)
+    out[:, O_SIGMA_BR : O_SIGMA_BR + 3] = sigma_br
+    out[:, O_OMEGA_BR : O_OMEGA_BR + 3] = omega - omega_rn
+    out[:, O_ERR_NORM] = err
+    out[:, O_BORESIGHT_N : O_BORESIGHT_N + 3] = r[:, :, 2]
+    out[:, O_U : O_U + 3] = u
+    out[:, O_LR : O_LR + 3] = lr
+    out[:, O_OMEGA_RN_B : O_OMEGA_RN_B + 3] = omega_rn
+    out[:, O_SETTLED] = err <= params[P_SETTLE_TOL]
+    return STATUS_OK
+
+
+def record_numpy(rec, k, qpos, qvel, out):
+    """Write one recorded row ``rec[k]`` (see the ``R_*`` columns)."""
+    n_s = out.shape[0]
+    q = qpos.reshape(n_s, 7)[:, :4]
+    q = np.where(q[:, :1] < 0.0, -q, q) / np.linalg.norm(q, axis=1, keepdims=True)
+    vel = qvel.reshape(n_s, 6)
+    row = rec[k]
+    row[:, R_SIGMA_BN : R_SIGMA_BN + 3] = q[:, 1:] / (1.0 + q[:, :1])
+    row[:, R_OMEGA_BN : R_OMEGA_BN + 3] = vel[:, :3]
+    row[:, R_WHEEL : R_WHEEL + 3] = vel[:, 3:]
+    row[:, R_ERR_NORM] = out[:, O_ERR_NORM]
+    row[:, R_BORESIGHT_N : R_BORESIGHT_N + 3] = out[:, O_BORESIGHT_N : O_BORESIGHT_N + 3]
+    row[:, R_U : R_U + 3] = out[:, O_U : O_U + 3]
+    row[:, R_SIGMA_BR : R_SIGMA_BR + 3] = out[:, O_SIGMA_BR : O_SIGMA_BR + 3]
+
+
+def stop_met(out, stop_mask, stop_mode) -> bool:
+    """Whether the satellites in ``stop_mask`` are settled: ``stop_mode`` 1 = any, 2 = all."""
+    if stop_mode == 0:
+        return False
+    settled = out[stop_mask, O_SETTLED] > 0.5
+    if settled.size == 0:
+        return False
+    return bool(np.any(settled)) if stop_mode == 1 else bool(np.all(settled))
+
+
+# ----------------------------------------------------------------------------- numba back-end
+def _hermite_weights(eph_h, n_grid, t, w):
+    """Grid index and quintic Hermite weights at ``t`` (the same for every satellite): ``w[0:6]``
+    for positions, ``w[6:12]`` for velocities (:meth:`tipcue.orbit.Ephemeris.at_time_major`)."""
+    h = eph_h
+    kg = int(t // h)
+    if kg > n_grid - 2:
+        kg = n_grid - 2
+    x = (t - kg * h) / h
+    # w[i] = sum_m M[i, m] x^m and its derivative, M = tipcue.orbit's HERMITE5_MONOMIAL.
+    for i in range(6):
+        wi = _HERMITE5[i, 5]
+        dwi = 5.0 * _HERMITE5[i, 5]
+        for m in range(4, 0, -1):
+            wi = wi * x + _HERMITE5[i, m]
+            dwi = dwi * x + m * _HERMITE5[i, m]
+        w[i] = wi * x + _HERMITE5[i, 0]
+        w[6 + i] = dwi
+    return kg
+
+
+def _hermite_state(eph, eph_h, kg, w, s, rv):
+    """Satellite ``s``'s ECI position and velocity into ``rv[0:3]``, ``rv[3:6]``: the interpolation
+    of :meth:`tipcue.orbit.Ephemeris.at_time_major`, term for term. ``eph [3, K, S, 3]`` stacks the
+    grid's positions, velocities and accelerations."""
+    h = eph_h
+    h2 = h * h
+    for i in range(3):
+        r0 = eph[0, kg, s, i]
+        r1 = eph[0, kg + 1, s, i]
+        v0 = eph[1, kg, s, i]
+        v1 = eph[1, kg + 1, s, i]
+        a0 = eph[2, kg, s, i]
+        a1 = eph[2, kg + 1, s, i]
+        rv[i] = w[0] * r0 + w[1] * h * v0 + w[2] * h2 * a0 + w[3] * r1 + w[4] * h * v1 + w[5] * h2 * a1
+        rv[3 + i] = (w[6] * r0 + w[9] * r1) / h + w[7] * v0 + w[10] * v1 + (w[8] * a0 + w[11] * a1) * h
+
+
+def _reference_sat(eph, eph_h, kg, w, c, sn, s, mode, target_ecef, rv, ref):
+    """Nadir or target reference of satellite ``s`` into ``ref[0:9]`` (ECI direction, its angular
+    velocity and that rate's derivative; see :mod:`tipcue.attitude.pointing`), given the Hermite
+    weights at the instant and ``c, sn = cos(-theta), sin(-theta)`` of the Earth rotation angle."""
+    _hermite_state(eph, eph_h, kg, w, s, rv)
+    x = rv[0]
+    y = rv[1]
+    zz = rv[2]
+    r2 = x * x + y * y + zz * zz
+    r_mag = math.sqrt(r2)
+    radial = -_MU / (r2 * r_mag)
+    kj = _J2_K / (r2 * r2 * r_mag)
+    radial = radial + kj * (1.0 - 5.0 * zz * zz / r2)
+    ax = radial * x
+    ay = radial * y
+    az = radial * zz + 2.0 * kj * zz
+    if mode == MODE_NADIR:
+        p0, p1, p2 = -x, -y, -zz
+        pd0, pd1, pd2 = -rv[3], -rv[4], -rv[5]
+        pdd0, pdd1, pdd2 = -ax, -ay, -az
+    else:
+        g0 = target_ecef[s, 0]
+        g1 = target_ecef[s, 1]
+        t0 = c * g0 + sn * g1
+        t1 = -sn * g0 + c * g1
+        t2 = target_ecef[s, 2]
+        p0, p1, p2 = t0 - x, t1 - y, t2 - zz
+        pd0, pd1, pd2 = -_OMEGA_E * t1 - rv[3], _OMEGA_E * t0 - rv[4], 0.0 - rv[5]
+        pdd0, pdd1, pdd2 = -_OMEGA_E2 * t0 - ax, -_OMEGA_E2 * t1 - ay, 0.0 - az
+    q2 = p0 * p0 + p1 * p1 + p2 * p2
+    qn = math.sqrt(q2)
+    c0 = p1 * pd2 - p2 * pd1
+    c1 = p2 * pd0 - p0 * pd2
+    c2 = p0 * pd1 - p1 * pd0
+    e0 = p1 * pdd2 - p2 * pdd1
+    e1 = p2 * pdd0 - p0 * pdd2
+    e2 = p0 * pdd1 - p1 * pdd0
+    pp = p0 * pd0 + p1 * pd1 + p2 * pd2
+    ref[0] = p0 / qn
+    ref[1] = p1 / qn
+    ref[2] = p2 / qn
+    ref[3] = c0 / q2
+    ref[4] = c1 / q2
+    ref[5] = c2 / q2
+    ref[6] = e0 / q2 - 2.0 * pp * c0 / (q2 * q2)
+    ref[7] = e1 / q2 - 2.0 * pp * c1 / (q2 * q2)
+    ref[8] = e2 / q2 - 2.0 * pp * c2 / (q2 * q2)
+
+
+def _references_scalar(t, theta, eph, eph_h, modes, target_ecef, refs_out):
+    """References ``[S, 9]`` of all satellites at ``t`` (zeros for ``HOLD``); for tests."""
+    rv = np.empty(6)
+    ref = np.empty(9)
+    w = np.empty(12)
+    kg = _hermite_weights(eph_h, eph.shape[1], t, w)
+    c = math.cos(-theta)
+    sn = math.sin(-theta)
+    for s in range(modes.shape[0]):
+        if modes[s] == MODE_HOLD:
+            for j in range(9):
+                refs_out[s, j] = 0.0
+        else:
+            _reference_sat(eph, eph_h, kg, w, c, sn, s, modes[s], target_ecef, rv, ref)
+            for j in range(9):
+                refs_out[s, j] = ref[j]
+
+
+def _evaluate_scalar(qpos, qvel, ctrl, t, theta, eph, eph_h, modes, target_ecef, hold_sigma_RN, z, z_new, out, params):
+    """Scalar-loop version of :func:`evaluate_numpy`, references included (compiled by numba)."""
+    n_s = modes.shape[0]
+    K1 = params[P_K1]
+    K3 = params[P_K3]
+    scale = math.pi / (2.0 * params[P_OMEGA_MAX])
+    P = params[P_P]
+    Ki = params[P_KI]
+    lim = params[P_INT_LIMIT]
+    ff = params[P_FEEDFORWARD] > 0.5
+    dt = params[P_DT]
+    js = params[P_JS]
+    u_max = params[P_U_MAX]
+    w_max = params[P_OMEGA_W_MAX]
+    tol = params[P_SETTLE_TOL]
+    rate_bad = params[P_DIVERGE_RATE]
+    inertia = np.empty(3)
+    rv = np.empty(6)
+    ref = np.empty(9)
+    hw = np.empty(12)
+    kg = 0
+    c_theta = 1.0
+    s_theta = 0.0
+    for s in range(n_s):
+        if modes[s] != MODE_HOLD:  # the instant's interpolation weights and Earth angle, once
+            kg = _hermite_weights(eph_h, eph.shape[1], t, hw)
+            c_theta = math.cos(-theta)
+            s_theta = math.sin(-theta)
+            break
+    sig = np.empty(3)
+    omega = np.empty(3)
+    wheel = np.empty(3)
+    wrn = np.empty(3)
+    dwrn = np.empty(3)
+    wast = np.empty(3)
+    wastp = np.empty(3)
+    arg = np.empty(3)
+    lr = np.empty(3)
+    h = np.empty(3)
+    v = np.empty(3)
+    wbn = np.empty(3)
+    inertia[0] = params[P_IX]
+    inertia[1] = params[P_IY]
+    inertia[2] = params[P_IZ]
+    for s in range(n_s):
+        qw = qpos[7 * s]
+        qx = qpos[7 * s + 1]
+        qy = qpos[7 * s + 2]
+        qz = qpos[7 * s + 3]
+        finite = math.isfinite(qw) and math.isfinite(qx) and math.isfinite(qy) and math.isfinite(qz)
+        for i in range(3):
+            omega[i] = qvel[6 * s + i]
+            wheel[i] = qvel[6 * s + 3 + i]
+            finite = finite and math.isfinite(omega[i]) and math.isfinite(wheel[i])
+        if not finite:
+            return s + 1
+        for i in range(3):
+            if abs(omega[i]) > rate_bad:
+                return s + 1
+        qn = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+        qw /= qn
+        qx /= qn
+        qy /= qn
+        qz /= qn
+        # R = [NB]
+        r00 = 1.0 - 2.0 * (qy * qy + qz * qz)
+        r01 = 2.0 * (qx * qy - qw * qz)
+        r02 = 2.0 * (qx * qz + qw * qy)
+        r10 = 2.0 * (qx * qy + qw * qz)
+        r11 = 1.0 - 2.0 * (qx * qx + qz * qz)
+        r12 = 2.0 * (qy * qz - qw * qx)
+        r20 = 2.0 * (qx * qz - qw * qy)
+        r21 = 2.0 * (qy * qz + qw * qx)
+        r22 = 1.0 - 2.0 * (qx * qx + qy * qy)
+        if modes[s] == MODE_HOLD:
+            s0 = hold_sigma_RN[s, 0]
+            s1 = hold_sigma_RN[s, 1]
+            s2_ = hold_sigma_RN[s, 2]
+            ss = s0 * s0 + s1 * s1 + s2_ * s2_
+            r0 = (1.0 - ss) / (1.0 + ss)
+            v0 = 2.0 * s0 / (1.0 + ss)
+            v1 = 2.0 * s1 / (1.0 + ss)
+            v2 = 2.0 * s2_ / (1.0 + ss)
+            # q_BR = conj(q_RN) (x) q_BN
+            e0 = r0 * qw + (v0 * qx + v1 * qy + v2 * qz)
+            e1 = r0 * qx - qw * v0 - (v1 * qz - v2 * qy)
+            e2 = r0 * qy - qw * v1 - (v2 * qx - v0 * qz)
+            e3 = r0 * qz - qw * v2 - (v0 * qy - v1 * qx)
+            if e0 < 0.0:
+                e0 = -e0
+                e1 = -e1
+                e2 = -e2
+                e3 = -e3
+            sig[0] = e1 / (1.0 + e0)
+            sig[1] = e2 / (1.0 + e0)
+            sig[2] = e3 / (1.0 + e0)
+            for i in range(3):
+                wrn[i] = 0.0
+                dwrn[i] = 0.0
+        else:
+            _reference_sat(eph, eph_h, kg, hw, c_theta, s_theta, s, modes[s], target_ecef, rv, ref)
+            # direction, rate and rate derivative in B: x_B = R^T x_N
+            for j in range(3):
+                a0 = ref[3 * j]
+                a1 = ref[3 * j + 1]
+                a2 = ref[3 * j + 2]
+                b0 = r00 * a0 + r10 * a1 + r20 * a2
+                b1 = r01 * a0 + r11 * a1 + r21 * a2
+                b2 = r02 * a0 + r12 * a1 + r22 * a2
+                if j == 0:
+                    dbx = b0
+                    dby = b1
+                    dbz = b2
+                elif j == 1:
+                    wrn[0] = b0
+                    wrn[1] = b1
+                    wrn[2] = b2
+                else:
+                    dwrn[0] = b0
+                    dwrn[1] = b1
+                    dwrn[2] = b2
+            # boresight b = +z: b x d = (-d_y, d_x, 0)
+            cx = -dby
+            cy = dbx
+            s2c = cx * cx + cy * cy
+            if dbz >= 0.0:
+                one_plus = 1.0 + dbz
+            else:
+                one_plus = s2c / (1.0 - dbz)
+            if s2c < 1e-24 and dbz < 0.0:
+                sig[0] = 0.0  # -(b x x_B) = -(0, 1, 0)
+                sig[1] = -1.0
+                sig[2] = 0.0
+            else:
+                den = one_plus + math.sqrt(2.0 * one_plus)
+                sig[0] = -cx / den
+                sig[1] = -cy / den
+                sig[2] = 0.0
+        # MRP steering
+        for i in range(3):
+            si = sig[i]
+            arg[i] = scale * (K1 * si + K3 * si * si * si)
+            wast[i] = -math.atan(arg[i]) / scale
+        if ff:
+            ss = sig[0] * sig[0] + sig[1] * sig[1] + sig[2] * sig[2]
+            sw = sig[0] * wast[0] + sig[1] * wast[1] + sig[2] * wast[2]
+            c0 = sig[1] * wast[2] - sig[2] * wast[1]
+            c1 = sig[2] * wast[0] - sig[0] * wast[2]
+            c2 = sig[0] * wast[1] - sig[1] * wast[0]
+            sd0 = 0.25 * ((1.0 - ss) * wast[0] + 2.0 * c0 + 2.0 * sig[0] * sw)
+            sd1 = 0.25 * ((1.0 - ss) * wast[1] + 2.0 * c1 + 2.0 * sig[1] * sw)
+            sd2 = 0.25 * ((1.0 - ss) * wast[2] + 2.0 * c2 + 2.0 * sig[2] * sw)
+            wastp[0] = -(K1 + 3.0 * K3 * sig[0] * sig[0]) / (1.0 + arg[0] * arg[0]) * sd0
+            wastp[1] = -(K1 + 3.0 * K3 * sig[1] * sig[1]) / (1.0 + arg[1] * arg[1]) * sd1
+            wastp[2] = -(K1 + 3.0 * K3 * sig[2] * sig[2]) / (1.0 + arg[2] * arg[2]) * sd2
+        else:
+            for i in range(3):
+                wastp[i] = 0.0
+        # full nonlinear rate servo
+        for i in range(3):
+            wbn[i] = wast[i] + wrn[i]
+            dw = omega[i] - wbn[i]
+            if Ki > 0.0:
+                zi = z[s, i] + dt * dw
+                if zi > lim:
+                    zi = lim
+                elif zi < -lim:
+                    zi = -lim
+            else:
+                zi = 0.0
+            z_new[s, i] = zi
+            lr[i] = P * dw + Ki * zi
+            h[i] = inertia[i] * omega[i] + js * (omega[i] + wheel[i])
+        lr[0] -= wbn[1] * h[2] - wbn[2] * h[1]
+        lr[1] -= wbn[2] * h[0] - wbn[0] * h[2]
+        lr[2] -= wbn[0] * h[1] - wbn[1] * h[0]
+        v[0] = wastp[0] + dwrn[0] - (omega[1] * wrn[2] - omega[2] * wrn[1])
+        v[1] = wastp[1] + dwrn[1] - (omega[2] * wrn[0] - omega[0] * wrn[2])
+        v[2] = wastp[2] + dwrn[2] - (omega[0] * wrn[1] - omega[1] * wrn[0])
+        err2 = 0.0
+        for i in range(3):
+            lr[i] -= inertia[i] * v[i]
+            # wheel limits: torque, then the predictive speed limit
+            u = min(max(lr[i], -u_max), u_max)
+            hi = min(max(js / dt * (w_max - wheel[i]), -u_max), u_max)
+            lo = min(max(js / dt * (-w_max - wheel[i]), -u_max), u_max)
+            u = min(max(u, lo), hi)
+            ctrl[3 * s + i] = u
+            out[s, O_U + i] = u
+            out[s, O_LR + i] = lr[i]
+            out[s, O_SIGMA_BR + i] = sig[i]
+            out[s, O_OMEGA_BR + i] = omega[i] - wrn[i]
+            out[s, O_OMEGA_RN_B + i] = wrn[i]
+            err2 += sig[i] * sig[i]
+        err = math.sqrt(err2)
+        out[s, O_ERR_NORM] = err
+        out[s, O_BORESIGHT_N] = r02
+        out[s, O_BORESIGHT_N + 1] = r12
+        out[s, O_BORESIGHT_N + 2] = r22
+        out[s, O_SETTLED] = 1.0 if err <= tol else 0.0
+    return STATUS_OK
+
+
+def _record_scalar(rec, k, qpos, qvel, out):
+    n_s = out.shape[0]
+    for s in range(n_s):
+        qw = qpos[7 * s]
+        qx = qpos[7 * s + 1]
+        qy = qpos[7 * s + 2]
+        qz = qpos[7 * s + 3]
+        qn = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+        if qw < 0.0:
+            qn = -qn
+        qw /= qn
+        rec[k, s, R_SIGMA_BN] = qx / qn / (1.0 + qw)
+        rec[k, s, R_SIGMA_BN + 1] = qy / qn / (1.0 + qw)
+        rec[k, s, R_SIGMA_BN + 2] = qz / qn / (1.0 + qw)
+        for i in range(3):
+            rec[k, s, R_OMEGA_BN + i] = qvel[6 * s + i]
+            rec[k, s, R_WHEEL + i] = qvel[6 * s + 3 + i]
+            rec[k, s, R_BORESIGHT_N + i] = out[s, O_BORESIGHT_N + i]
+            rec[k, s, R_U + i] = out[s, O_U + i]
+            rec[k, s, R_SIGMA_BR + i] = out[s, O_SIGMA_BR + i]
+        rec[k, s, R_ERR_NORM] = out[s, O_ERR_NORM]
+
+
+def _stop_met_scalar(out, stop_mask, stop_mode):
+    if stop_mode == 0:
+        return False
+    count = 0
+    n_settled = 0
+    for s in range(out.shape[0]):
+        if stop_mask[s]:
+            count += 1
+            if out[s, O_SETTLED] > 0.5:
+                n_settled += 1
+    if count == 0:
+        return False
+    if stop_mode == 1:
+        return n_settled > 0
+    return n_settled == count
+
+
+if HAVE_NUMBA:
+    _jit = numba.njit(cache=True, nogil=True, fastmath=False, error_model="numpy")
+    _hermite_weights = _jit(_hermite_weights)
+    _hermite_state = _jit(_hermite_state)
+    _reference_sat = _jit(_reference_sat)
+    references_numba = _jit(_references_scalar)
+    evaluate_numba = _jit(_evaluate_scalar)
+    record_numba = _jit(_record_scalar)
+    stop_met_numba = _jit(_stop_met_scalar)
+
+    @intrinsic
+    def _call_mj_step(typingctx, fn_addr, m_addr, d_addr):
+        """Call the C function at address ``fn_addr`` as ``void f(void*, void*)`` (MuJoCo's mj_step)."""
+        sig = types.void(types.intp, types.intp, types.intp)
+
+        def codegen(context, builder, signature, args):
+            voidptr = ir.IntType(8).as_pointer()
+            fnty = ir.FunctionType(ir.VoidType(), [voidptr, voidptr])
+            fptr = builder.inttoptr(args[0], fnty.as_pointer())
+            builder.call(fptr, [builder.inttoptr(args[1], voidptr), builder.inttoptr(args[2], voidptr)])
+            return context.get_dummy_value()
+
+        return sig, codegen
+
+    @_jit
+    def step_n_numba(fn_addr, m_addr, d_addr, n):
+        """``n`` physics steps through the C function at ``fn_addr`` (for the self-check)."""
+        for _ in range(n):
+            _call_mj_step(fn_addr, m_addr, d_addr)
+
+    @_jit
+    def advance_loop_numba(
+        fn_addr, m_addr, d_addr, n_sub, qpos, qvel, ctrl, t0, k_start, tc, theta0, eph, eph_h,
+        n_steps, modes, target_ecef, hold_sigma_RN, z, z_new, out, params, stop_mask, stop_mode, rec,
+    ):  # fmt: skip
+        """Up to ``n_steps`` control steps from step ``k_start``; returns ``(steps_run, status)``.
+
+        Each step: evaluate at ``t_k = t0 + k tc``; record; stop if ``k == n_steps`` or the stop
+        condition holds at ``t_k``; else commit the integral and run ``n_sub`` physics steps with
+        ``ctrl`` held.
+        """
+        steps = 0
+        for k in range(n_steps + 1):
+            t = t0 + (k_start + k) * tc
+            theta = theta0 + _OMEGA_E * t
+            status = evaluate_numba(
+                qpos, qvel, ctrl, t, theta, eph, eph_h, modes, target_ecef, hold_sigma_RN, z, z_new, out, params
+            )
+            if status != 0:
+                return steps, status
+            if rec.shape[0] > 0:
+                record_numba(rec, k, qpos, qvel, out)
+            if k == n_steps:
+                break
+            if stop_met_numba(out, stop_mask, stop_mode):
+                break
+            for s in range(z.shape[0]):
+                for i in range(3):
+                    z[s, i] = z_new[s, i]
+            for _ in range(n_sub):
+                _call_mj_step(fn_addr, m_addr, d_addr)
+            steps += 1
+        return steps, 0
+
+else:  # pragma: no cover
+    references_numba = evaluate_numba = record_numba = stop_met_numba = advance_loop_numba = step_n_numba = None
+
+
+# ----------------------------------------------------------------------------- MuJoCo's C mj_step
+_LIBMUJOCO = None  # keeps the library handle alive
+_MJ_STEP_ADDRESS = None
+_MJ_STEP_CHECKED = False
+
+
+def _find_libmujoco():
+    pkg = os.path.dirname(mujoco.__file__)
+    for pattern in ("libmujoco.so*", "libmujoco*.dylib", "mujoco.dll"):
+        found = sorted(glob.glob(os.path.join(pkg, pattern)))
+        if found:
+            return found[0]
+    return None
+
+
+def mj_step_address():
+    """Address of MuJoCo's C ``mj_step(const mjModel*, mjData*)``, or ``None`` if unavailable.
+
+    Taken from the ``mujoco`` package's own shared library (the one its bindings use) and checked
+    once per process: a model stepped through it from compiled code must match
+    ``mujoco.mj_step`` bit for bit.
+    """
+    global _LIBMUJOCO, _MJ_STEP_ADDRESS, _MJ_STEP_CHECKED
+    if _MJ_STEP_CHECKED:
+        return _MJ_STEP_ADDRESS
+    _MJ_STEP_CHECKED = True
+    path = _find_libmujoco()
+    if path is None or not HAVE_NUMBA:
+        return None
+    try:
+        lib = ctypes.CDLL(path)
+        address = ctypes.cast(lib.mj_step, ctypes.c_void_p).value
+        xml = (
+            '<mujoco><option timestep="0.5" integrator="RK4"/><worldbody><body><joint type="ball"/>'
+            '<inertial pos="0 0 0" mass="1" diaginertia="1 2 3"/></body></worldbody></mujoco>'
+        )
+        m = mujoco.MjModel.from_xml_string(xml)
+        d1, d2 = mujoco.MjData(m), mujoco.MjData(m)
+        d1.qvel[:] = d2.qvel[:] = [0.3, -0.2, 0.1]
+        step_n_numba(address, m._address, d1._address, 3)
+        mujoco.mj_step(m, d2, nstep=3)
+        if np.array_equal(d1.qpos, d2.qpos) and np.array_equal(d1.qvel, d2.qvel) and d1.time == d2.time:
+            _LIBMUJOCO, _MJ_STEP_ADDRESS = lib, int(address)
+    except (OSError, AttributeError):  # pragma: no cover - platform without the library
+        _MJ_STEP_ADDRESS = None
+    return _MJ_STEP_ADDRESS
