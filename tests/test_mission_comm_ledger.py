@@ -18,8 +18,11 @@ def test_free_comm_shares_scans_and_images_at_the_next_broadcast_only():
     k.learn_imaged(2, np.array([5]))
     assert k.imaged[2, 5] and k.known[2, 5] and not k.imaged[:2, 5].any()
     assert k.next_broadcast_time_s(120.0) == 150.0 and k.next_broadcast_time_s(150.0) == 200.0
-    k.broadcast()
+    new_known, new_imaged = k.broadcast()
     assert k.known[:, [1, 2]].all() and k.imaged[:, 5].all()
+    # What each receiver newly learned (the sender learned nothing new from its own news).
+    assert [a.tolist() for a in new_known] == [[], [1, 2], [1, 2]]
+    assert [a.tolist() for a in new_imaged] == [[5], [5], []]
     # Already-known targets are not news; nothing pending after a broadcast.
     assert k.learn_scanned(1, np.array([1])).size == 0 and not k.has_pending()
 
@@ -76,9 +79,13 @@ def test_ledger_pays_first_images_splits_ties_and_counts_duplicates():
     priority = np.array([0.8, 0.5, 0.3])
     ledger = RewardLedger(priority)
     # Two satellites image target 0 at the same step and one images target 1: tie split evenly.
-    np.testing.assert_allclose(ledger.record(100.0, np.array([0, 0, 1])), [0.4, 0.4, 0.5])
+    rewards, first = ledger.record(100.0, np.array([0, 0, 1]))
+    np.testing.assert_allclose(rewards, [0.4, 0.4, 0.5])
+    assert first.tolist() == [True, True, True]
     # A later image of target 0 is a duplicate: paid 0, counted.
-    np.testing.assert_allclose(ledger.record(200.0, np.array([0])), [0.0])
+    rewards, first = ledger.record(200.0, np.array([0]))
+    np.testing.assert_allclose(rewards, [0.0])
+    assert first.tolist() == [False]
     assert ledger.image_count.tolist() == [3, 1, 0]
     assert ledger.imaged.tolist() == [True, True, False]
     assert ledger.first_image_time_s[0] == 100.0

@@ -66,11 +66,13 @@ def test_console_script_version_and_help():
 
 def test_demo_ground_track_facts_agree_with_physics():
     out = subprocess.run(
-        [TIPCUE, "demo", "--constellation", "string", "--sats", "3", "--orbits", "4", "--json"],
+        [TIPCUE, "demo", "--constellation", "string", "--sats", "3", "--orbits", "4", "--json", "--episode-orbits", "0.2"],
         capture_output=True, text=True, check=True,
     )
-    facts = json.loads(out.stdout)
+    doc = json.loads(out.stdout)
+    facts = doc["ground_track"]
     assert facts["n_satellites"] == 3
+    assert set(doc["episodes"]) == {"greedy", "random"}
     for sat in facts["satellites"]:
         assert sat["max_abs_lat_deg"] == pytest.approx(60.0, abs=0.1)
         # Node regression: J2 secular theory (-1.5 n J2 (R/a)^2 cos i) within 2 %.

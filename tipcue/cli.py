@@ -31,7 +31,26 @@ def _positive_float(text: str) -> float:
 def _cmd_demo(args: argparse.Namespace) -> int:
     from .demo import run_demo
 
-    run_demo(args.constellation, args.sats, args.orbits, as_json=args.json)
+    run_demo(args.constellation, args.sats, args.orbits, as_json=args.json, episode_orbits=args.episode_orbits,
+             rate_per_hour=args.rate)
+    return 0
+
+
+def _cmd_rollout(args: argparse.Namespace) -> int:
+    from .env import EnvConfig
+    from .rollout import rollout
+
+    config = EnvConfig(
+        constellation=args.constellation,
+        n_satellites=args.sats,
+        target_rate_per_hour=args.rate,
+        comm=args.comm,
+        comm_range_km=args.comm_range_km,
+        episode_orbits=args.orbits,
+        seed=args.seed,
+    )
+    rollout(config, args.policy, args.seed, progress=not args.no_progress, log_json=args.log_json,
+            log_csv=args.log_csv, as_json=args.json)
     return 0
 
 
@@ -45,16 +64,41 @@ def build_parser() -> argparse.ArgumentParser:
 
     demo = sub.add_parser(
         "demo",
-        help="the main job: propagate a constellation (J2) and print its ground-track facts",
+        help="the main job: ground-track facts of a constellation, then a short demo episode with metrics",
         description="Propagate a ring or string constellation with J2 and print, per satellite, the "
         "sub-satellite point, nodal period, ground-track shift per orbit and node regression "
-        "(each beside its analytic value).",
+        "(each beside its analytic value); then play a short episode with the greedy and the random "
+        "policy and print the paper's metrics.",
     )
     demo.add_argument("--constellation", choices=["ring", "string"], default="ring", help="geometry (default ring)")
     demo.add_argument("--sats", type=_positive_int, default=6, help="number of satellites (default 6)")
     demo.add_argument("--orbits", type=_positive_float, default=3.0, help="orbits to propagate (default 3)")
+    demo.add_argument("--episode-orbits", type=float, default=2.0,
+                      help="length of the demo episode in orbits (default 2; 0 skips the episode)")
+    demo.add_argument("--rate", type=_positive_float, default=1000.0, help="targets per hour in the demo episode")
     demo.add_argument("--json", action="store_true", help="print the facts as one JSON line")
     demo.set_defaults(func=_cmd_demo)
+
+    ro = sub.add_parser(
+        "rollout",
+        help="run one episode of a policy and print its metrics (K%%, I%%, I/K, scan fraction, rewards, images)",
+        description="Run one episode of the tip-and-cue environment with a policy and print the paper's "
+        "metrics; optionally save the event log (decisions, images, failures, scans).",
+    )
+    ro.add_argument("--constellation", choices=["ring", "string"], default="ring")
+    ro.add_argument("--sats", type=_positive_int, default=6, help="number of satellites (default 6)")
+    ro.add_argument("--rate", type=_positive_float, default=None,
+                    help="targets per hour (default: drawn U[100, 1000] for the episode)")
+    ro.add_argument("--comm", choices=["free", "none", "range"], default="free", help="communication (default free)")
+    ro.add_argument("--comm-range-km", type=_positive_float, default=None, help="range for --comm range")
+    ro.add_argument("--orbits", type=_positive_float, default=15.0, help="episode length in orbits (default 15)")
+    ro.add_argument("--policy", default="random", help="random | greedy | scan (default random)")
+    ro.add_argument("--seed", type=int, default=0, help="episode seed (default 0)")
+    ro.add_argument("--log-json", metavar="PATH", help="save the event log as one JSON file")
+    ro.add_argument("--log-csv", metavar="DIR", help="save the event log as CSV files in DIR")
+    ro.add_argument("--json", action="store_true", help="print the metrics as one JSON line")
+    ro.add_argument("--no-progress", action="store_true", help="no progress bar")
+    ro.set_defaults(func=_cmd_rollout)
     return parser
 
 

@@ -96,10 +96,32 @@ def print_facts(facts: dict) -> None:
         )
 
 
-def run_demo(constellation: str = "ring", n_satellites: int = 6, n_orbits: float = 3.0, as_json: bool = False) -> dict:
+def demo_episode(constellation: str, n_satellites: int, n_orbits: float, rate_per_hour: float, seed: int = 0) -> dict:
+    """A short episode of the greedy and the random policy on the same seed; their metrics."""
+    from .env import EnvConfig, TipCueParallelEnv
+    from .policies import make_policy
+    from .rollout import run_episode
+
+    config = EnvConfig(constellation=constellation, n_satellites=n_satellites, target_rate_per_hour=rate_per_hour,
+                       episode_orbits=n_orbits, seed=seed)
+    env = TipCueParallelEnv(config)
+    return {name: run_episode(env, make_policy(name, config.n_obs_targets, seed=seed), seed=seed)
+            for name in ("greedy", "random")}
+
+
+def run_demo(constellation: str = "ring", n_satellites: int = 6, n_orbits: float = 3.0, as_json: bool = False,
+             episode_orbits: float = 2.0, rate_per_hour: float = 1000.0) -> dict:
     facts = ground_track_facts(build_constellation(constellation, n_satellites), n_orbits)
+    episodes = demo_episode(constellation, n_satellites, episode_orbits, rate_per_hour) if episode_orbits > 0 else {}
     if as_json:
-        print(json.dumps(facts))
-    else:
-        print_facts(facts)
+        print(json.dumps({"ground_track": facts, "episodes": episodes}))
+        return facts
+    print_facts(facts)
+    if episodes:
+        from .rollout import format_summary
+
+        for name, metrics in episodes.items():
+            print(f"\nDemo episode: {constellation}-{n_satellites}, {episode_orbits:g} orbits, "
+                  f"{rate_per_hour:g} targets/h, free communication, policy {name} (seed 0)")
+            print(format_summary(metrics))
     return facts

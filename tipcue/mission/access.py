@@ -240,15 +240,20 @@ class AccessWindows:
             raise ValueError(f"sat must be in [0, {self.n_satellites - 1}]")
         if np.any((tgt_a < 0) | (tgt_a >= self.n_targets)):
             raise ValueError(f"target must be in [0, {self.n_targets - 1}]")
-        key = sat_a.astype(np.int64) * self.n_targets + tgt_a
+        return self.next_window_unchecked(sat_a, tgt_a, t_a)
+
+    def next_window_unchecked(self, sat, target, t_s) -> np.ndarray:
+        """:meth:`next_window` without argument checks, for callers that pass valid int arrays of one
+        shape (the environment's per-step path)."""
+        key = np.asarray(sat, dtype=np.int64) * self.n_targets + target
         lo = np.searchsorted(self.pair_key, key, side="left")
         end = np.searchsorted(self.pair_key, key, side="right")
         hi = end.copy()
         last = max(self.n_windows - 1, 0)
-        while np.any(lo < hi):  # ~log2(windows per pair) + 1 iterations
+        while (lo < hi).any():  # ~log2(windows per pair) + 1 iterations
             active = lo < hi
             mid = (lo + hi) // 2
-            closed = active & (self.pair_close_s[np.minimum(mid, last)] <= t_a)
+            closed = active & (self.pair_close_s[np.minimum(mid, last)] <= t_s)
             lo = np.where(closed, mid + 1, lo)
             hi = np.where(active & ~closed, mid, hi)
         found = lo < end

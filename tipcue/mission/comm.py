@@ -86,12 +86,19 @@ class Knowledge:
             self._pending_known[sat].append(new)
         return new
 
-    def learn_imaged(self, sat: int, targets: np.ndarray) -> None:
-        """Add targets that ``sat`` imaged itself to its I_sat (and K_sat) at once; queued for broadcast."""
+    def learn_imaged(self, sat: int, targets: np.ndarray) -> np.ndarray:
+        """Add targets that ``sat`` imaged itself to its I_sat (and K_sat) at once; queued for broadcast.
+
+        Returns those that were not yet in I_sat."""
         targets = np.asarray(targets, dtype=np.intp)
-        self.known[sat, targets] = True
-        self.imaged[sat, targets] = True
-        self._pending_imaged[sat].append(targets)
+        if targets.size > 1:
+            targets = np.unique(targets)
+        new = targets[~self.imaged[sat, targets]]
+        self.known[sat, new] = True
+        self.imaged[sat, new] = True
+        if new.size:
+            self._pending_imaged[sat].append(new)
+        return new
 
     def has_pending(self) -> bool:
         return any(self._pending_known) or any(self._pending_imaged)
@@ -103,36 +110,52 @@ class Knowledge:
         p = self.comm.period_s
         return (math.floor(t_s / p + 1e-9) + 1) * p
 
-    def broadcast(self, r_eci_m: np.ndarray | None = None) -> np.ndarray:
-        """Deliver every satellite's pending news; returns the boolean [S, S] links used (sender, receiver)."""
+    def links(self, r_eci_m: np.ndarray | None = None) -> np.ndarray:
+        """Boolean [S, S] (sender, receiver): who hears whom at a broadcast instant."""
         n = self.n_satellites
         if self.comm.mode == "none":
-            links = np.zeros((n, n), dtype=bool)
-        elif self.comm.mode == "free":
-            links = ~np.eye(n, dtype=bool)
-        else:
-            if r_eci_m is None:
-                raise ValueError("range-limited communication needs the satellites' positions r_eci_m [S, 3]")
-            links = line_of_sight_links(
-                r_eci_m, self.comm.range_km * 1e3, R_EARTH_M + self.comm.grazing_height_km * 1e3
-            )
+            return np.zeros((n, n), dtype=bool)
+        if self.comm.mode == "free":
+            return ~np.eye(n, dtype=bool)
+        if r_eci_m is None:
+            raise ValueError("range-limited communication needs the satellites' positions r_eci_m [S, 3]")
+        return line_of_sight_links(r_eci_m, self.comm.range_km * 1e3, R_EARTH_M + self.comm.grazing_height_km * 1e3)
+
+    def broadcast(self, r_eci_m: np.ndarray | None = None):
+        """Deliver every satellite's pending news to the satellites that hear it.
+
+        Returns ``(new_known, new_imaged)``: per receiver, the targets that became known-and-not-imaged
+        to it, and those that became imaged to it, through this broadcast (sorted, unique).
+        """
+        n = self.n_satellites
+        if self.comm.mode == "range" and r_eci_m is None:
+            raise ValueError("range-limited communication needs the satellites' positions r_eci_m [S, 3]")
         self.broadcasts += 1
-        if self.comm.mode == "none":
-            # Nothing is shared, but what was pending is no longer news.
-            self._pending_known = [[] for _ in range(n)]
-            self._pending_imaged = [[] for _ in range(n)]
-            return links
-        for sender in range(n):
-            receivers = np.nonzero(links[sender])[0]
-            if receivers.size == 0:
+        empty = np.zeros(0, dtype=np.intp)
+        new_known = [empty] * n
+        new_imaged = [empty] * n
+        if not self.has_pending():
+            return new_known, new_imaged
+        links = self.links(r_eci_m)
+        kinds = ((self._pending_imaged, True), (self._pending_known, False))
+        for pending, is_image in kinds:  # images first: a target heard imaged never joins the upcoming list
+            senders = [np.full(sum(a.size for a in p), s, dtype=np.intp) for s, p in enumerate(pending) if p]
+            if not senders:
                 continue
-            if self._pending_known[sender]:
-                news = np.concatenate(self._pending_known[sender])
-                self.known[np.ix_(receivers, news)] = True
-            if self._pending_imaged[sender]:
-                news = np.concatenate(self._pending_imaged[sender])
-                self.known[np.ix_(receivers, news)] = True
-                self.imaged[np.ix_(receivers, news)] = True
+            sender = np.concatenate(senders)
+            target = np.concatenate([np.concatenate(p) for p in pending if p])
+            heard = links[sender].T  # [receiver, entry]
+            for r in np.flatnonzero(heard.any(axis=1)):
+                news = np.unique(target[heard[r]])
+                if is_image:
+                    news = news[~self.imaged[r, news]]
+                    self.imaged[r, news] = True
+                    self.known[r, news] = True
+                    new_imaged[r] = news
+                else:
+                    news = news[~self.known[r, news]]
+                    self.known[r, news] = True
+                    new_known[r] = news[~self.imaged[r, news]]
         self._pending_known = [[] for _ in range(n)]
         self._pending_imaged = [[] for _ in range(n)]
-        return links
+        return new_known, new_imaged

@@ -24,8 +24,11 @@ class RewardLedger:
         """Targets imaged by anyone so far (the global set I)."""
         return np.isfinite(self.first_image_time_s)
 
-    def record(self, t_s: float, targets: np.ndarray) -> np.ndarray:
-        """Record images taken at one instant (one entry per imaging satellite); returns each one's reward."""
+    def record(self, t_s: float, targets: np.ndarray):
+        """Record images taken at one instant (one entry per imaging satellite).
+
+        Returns ``(rewards, first)``: each image's reward and whether it is a first image of its target.
+        """
         targets = np.asarray(targets, dtype=np.intp)
         first = ~np.isfinite(self.first_image_time_s[targets])
         rewards = np.zeros(targets.shape[0])
@@ -36,4 +39,4 @@ class RewardLedger:
             self.first_image_time_s[firsts] = t_s
         np.add.at(self.image_count, targets, 1)
         self.total_reward += float(rewards.sum())
-        return rewards
+        return rewards, first

@@ -34,6 +34,14 @@ def _as3(x, name: str) -> np.ndarray:
     return a
 
 
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``a x b`` over the last axis (broadcasting); several times cheaper than ``np.cross`` on the
+    small arrays of the per-step paths."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
 # ----------------------------------------------------------------------------- ECI <-> ECEF
 def rotation_eci_to_ecef(theta_rad) -> np.ndarray:
     """DCM ``EN`` [..., 3, 3] with ``r_E = EN @ r_N`` for Earth rotation angle(s) ``theta_rad``."""
@@ -171,9 +179,9 @@ def hill_dcm(r_eci_m, v_eci_m_s) -> np.ndarray:
     r = _as3(r_eci_m, "r_eci_m")
     v = _as3(v_eci_m_s, "v_eci_m_s")
     o_r = r / np.linalg.norm(r, axis=-1, keepdims=True)
-    h = np.cross(r, v)
+    h = cross(r, v)
     o_h = h / np.linalg.norm(h, axis=-1, keepdims=True)
-    o_t = np.cross(o_h, o_r)
+    o_t = cross(o_h, o_r)
     return np.stack([o_r, o_t, o_h], axis=-2)
 
 
@@ -185,7 +193,7 @@ def hill_angular_velocity_eci(r_eci_m, v_eci_m_s) -> np.ndarray:
     """
     r = _as3(r_eci_m, "r_eci_m")
     v = _as3(v_eci_m_s, "v_eci_m_s")
-    return np.cross(r, v) / np.sum(r * r, axis=-1, keepdims=True)
+    return cross(r, v) / np.sum(r * r, axis=-1, keepdims=True)
 
 
 # ----------------------------------------------------------------------------- visibility
@@ -208,7 +216,7 @@ def central_angle_rad(u1, u2) -> np.ndarray:
     """Angle [rad] between directions ``u1`` and ``u2`` (need not be unit), accurate near 0 and pi."""
     a = _as3(u1, "u1")
     b = _as3(u2, "u2")
-    return np.arctan2(np.linalg.norm(np.cross(a, b), axis=-1), np.sum(a * b, axis=-1))
+    return np.arctan2(np.linalg.norm(cross(a, b), axis=-1), np.sum(a * b, axis=-1))
 
 
 def great_circle_distance_m(lat1_rad, lon1_rad, lat2_rad, lon2_rad, radius_m: float = R_EARTH_M):

@@ -171,6 +171,7 @@ HERMITE5_MONOMIAL = np.array([
     [0.0, 0.0, 0.0, 0.5, -1.0, 0.5],
 ])
 _POWERS = np.arange(6)
+_HERMITE5_ROWS = HERMITE5_MONOMIAL.tolist()  # Python floats for the scalar path
 
 
 def _hermite5_weights(s: np.ndarray):
@@ -247,18 +248,36 @@ class Ephemeris:
         A scalar time gives arrays [S, 3]; a 1-D array of T times gives [S, T, 3] (the layout of
         :func:`propagate`); use :meth:`at_time_major` for [T, S, 3].
         """
-        scalar = np.ndim(t_s) == 0
-        r, v = self.at_time_major(np.atleast_1d(t_s))
-        if scalar:
-            return r[0], v[0]
+        if np.ndim(t_s) == 0:
+            return self._at_scalar(float(t_s))
+        r, v = self.at_time_major(t_s)
         return np.swapaxes(r, 0, 1), np.swapaxes(v, 0, 1)
+
+    def _at_scalar(self, t: float):
+        """:meth:`at_time_major` at one time, with Python-float weights (the per-step path)."""
+        if not 0.0 <= t <= self.duration_s:
+            raise ValueError(f"ephemeris times must lie in [0, {self.duration_s}] s")
+        h = self.step_s
+        k = min(int(t // h), self.r_eci_m.shape[0] - 2)
+        x = (t - k * h) / h
+        p = (1.0, x, x * x, x**3, x**4, x**5)
+        dp = (0.0, 1.0, 2.0 * x, 3.0 * x * x, 4.0 * x**3, 5.0 * x**4)
+        w = [sum(c * q for c, q in zip(row, p)) for row in _HERMITE5_ROWS]
+        dw = [sum(c * q for c, q in zip(row, dp)) for row in _HERMITE5_ROWS]
+        r0, r1 = self.r_eci_m[k], self.r_eci_m[k + 1]
+        v0, v1 = self.v_eci_m_s[k], self.v_eci_m_s[k + 1]
+        a0, a1 = self.a_eci_m_s2[k], self.a_eci_m_s2[k + 1]
+        h2 = h * h
+        r = w[0] * r0 + (w[1] * h) * v0 + (w[2] * h2) * a0 + w[3] * r1 + (w[4] * h) * v1 + (w[5] * h2) * a1
+        v = (dw[0] / h) * r0 + (dw[3] / h) * r1 + dw[1] * v0 + dw[4] * v1 + (dw[2] * h) * a0 + (dw[5] * h) * a1
+        return r, v
 
     def at_time_major(self, t_s):
         """Like :meth:`at` for a 1-D array of times, returning arrays [T, S, 3]."""
         t = np.asarray(t_s, dtype=float)
         if t.ndim != 1:
             raise ValueError(f"t_s must be a scalar or a 1-D array, got shape {t.shape}")
-        if not np.all(np.isfinite(t)) or np.any(t < 0.0) or np.any(t > self.duration_s):
+        if t.size and not (0.0 <= t.min() and t.max() <= self.duration_s):  # also False for NaN
             raise ValueError(f"ephemeris times must lie in [0, {self.duration_s}] s")
         h = self.step_s
         k = np.minimum((t // h).astype(np.intp), self.r_eci_m.shape[0] - 2)

@@ -1,0 +1,114 @@
+"""Environment throughput: full 15-orbit episodes of the random policy on a ring at 1000 targets/h.
+
+One JSON line per case (S = 1, 6, 36 by default), each case in a fresh process so that its peak
+RSS is its own: reset seconds (the first reset builds the episode: targets, access windows,
+attitude state), simulated seconds per wall second, decisions per wall second, episode wall time
+(reset included) and peak RSS. ``--soak N`` instead runs N consecutive episodes (``--soak-orbits``
+each) in one process and reports the RSS growth.
+
+    python bench/env_throughput.py [--sats 1 6 36] [--repeats 3] [--policy random]
+    python bench/env_throughput.py --soak 50 --soak-orbits 1
+"""
+
+import argparse
+import json
+import os
+import resource
+import statistics
+import subprocess
+import sys
+import time
+
+
+def rss_mb() -> float:
+    with open("/proc/self/status") as fh:
+        for line in fh:
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) / 1024.0
+    return float("nan")
+
+
+def one_case(n_sat: int, policy_name: str, orbits: float, rate: float, seed: int) -> dict:
+    from tipcue.env import EnvConfig, TipCueParallelEnv
+    from tipcue.policies import make_policy
+    from tipcue.rollout import run_episode
+
+    t0 = time.perf_counter()
+    env = TipCueParallelEnv(EnvConfig(n_satellites=n_sat, target_rate_per_hour=rate, episode_orbits=orbits))
+    construct_s = time.perf_counter() - t0
+    cpu0 = time.process_time()
+    m = run_episode(env, make_policy(policy_name, seed=seed), seed=seed)
+    cpu = time.process_time() - cpu0
+    return {
+        "case": f"ring-{n_sat}",
+        "policy": policy_name,
+        "rate_per_hour": rate,
+        "orbits": orbits,
+        "construct_s": round(construct_s, 3),
+        "reset_s": round(m["reset_wall_s"], 3),
+        "episode_wall_s": round(m["wall_s"], 3),
+        "episode_cpu_s": round(cpu, 3),
+        "sim_s_per_wall_s": round(m["t_s"] / m["wall_s"], 1),
+        "decisions_per_wall_s": round(m["decisions"] / m["wall_s"], 1),
+        "decisions": m["decisions"],
+        "steps": m["steps"],
+        "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0, 1),
+    }
+
+
+def soak(n_episodes: int, orbits: float, n_sat: int) -> dict:
+    from tipcue.env import EnvConfig, TipCueParallelEnv
+    from tipcue.policies import make_policy
+    from tipcue.rollout import run_episode
+
+    env = TipCueParallelEnv(EnvConfig(n_satellites=n_sat, target_rate_per_hour=1000.0, episode_orbits=orbits))
+    policy = make_policy("random", seed=0)
+    run_episode(env, policy, seed=0)  # warm: numba, caches
+    rss = [rss_mb()]
+    for i in range(n_episodes):
+        run_episode(env, policy, seed=i + 1)
+        rss.append(rss_mb())
+    return {"case": f"soak ring-{n_sat}", "episodes": n_episodes, "orbits": orbits, "rss_start_mb": round(rss[0], 1),
+            "rss_end_mb": round(rss[-1], 1), "rss_growth_mb": round(rss[-1] - rss[0], 1),
+            "rss_max_mb": round(max(rss), 1)}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--sats", type=int, nargs="+", default=[1, 6, 36])
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--policy", default="random")
+    parser.add_argument("--orbits", type=float, default=15.0)
+    parser.add_argument("--rate", type=float, default=1000.0)
+    parser.add_argument("--soak", type=int, default=0, help="episodes of the soak test (0: no soak)")
+    parser.add_argument("--soak-orbits", type=float, default=1.0)
+    parser.add_argument("--soak-sats", type=int, default=6)
+    parser.add_argument("--child", nargs=2, metavar=("S", "SEED"), help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    if args.child:
+        print(json.dumps(one_case(int(args.child[0]), args.policy, args.orbits, args.rate, int(args.child[1]))))
+        return
+    if args.soak:
+        print(json.dumps(soak(args.soak, args.soak_orbits, args.soak_sats)))
+        return
+    for n_sat in args.sats:
+        runs = []
+        for rep in range(args.repeats):
+            out = subprocess.run(
+                [sys.executable, __file__, "--child", str(n_sat), str(rep), "--policy", args.policy,
+                 "--orbits", str(args.orbits), "--rate", str(args.rate)],
+                check=True, capture_output=True, text=True, env=dict(os.environ),
+            )
+            runs.append(json.loads(out.stdout.strip().splitlines()[-1]))
+        summary = dict(runs[0])
+        for key in ("construct_s", "reset_s", "episode_wall_s", "episode_cpu_s", "sim_s_per_wall_s",
+                    "decisions_per_wall_s", "peak_rss_mb"):
+            summary[key] = round(statistics.median(r[key] for r in runs), 3)
+        summary["repeats"] = args.repeats
+        summary["decisions"] = [r["decisions"] for r in runs]
+        del summary["steps"]
+        print(json.dumps(summary), flush=True)
+
+
+if __name__ == "__main__":
+    main()

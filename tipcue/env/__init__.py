@@ -1,0 +1,9 @@
+"""The environment: PettingZoo ParallelEnv (+ Gymnasium single-agent view) of the async semi-MDP."""
+
+from .config import EnvConfig
+from .gym_env import TipCueGymEnv
+from .metrics import episode_metrics
+from .observation import ObsLayout
+from .parallel import TipCueParallelEnv, agent_name
+
+__all__ = ["EnvConfig", "TipCueGymEnv", "TipCueParallelEnv", "ObsLayout", "agent_name", "episode_metrics"]

@@ -1,0 +1,154 @@
+"""The environment's configuration: one frozen dataclass, validated once at construction."""
+
+from __future__ import annotations
+
+import dataclasses
+import datetime as _dt
+import math
+import numbers
+
+from ..mission.comm import COMM_MODES, CommConfig
+from ..orbit import constellations as _constellations
+from ..orbit.epoch import DEFAULT_EPOCH_UTC, check_epoch
+from ..orbit.propagator import DragModel
+
+CONSTELLATIONS = ("ring", "string", "walker")
+DEFAULT_INCLINATION_DEG = {"ring": 90.0, "string": 60.0, "walker": 53.0}
+
+
+def _real(value, name, low=-math.inf, high=math.inf, *, low_open=False, unit=""):
+    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value):
+        raise ValueError(f"EnvConfig.{name} must be a finite number, got {value!r}")
+    too_low = value <= low if low_open else value < low
+    if too_low or value > high:
+        lo = "(" if low_open else "["
+        raise ValueError(f"EnvConfig.{name} must be in {lo}{low:g}, {high:g}] {unit}, got {value!r}".rstrip())
+    return float(value)
+
+
+def _int(value, name, low, high=None):
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        raise ValueError(f"EnvConfig.{name} must be an int, got {value!r} ({type(value).__name__})")
+    if value < low or (high is not None and value > high):
+        allowed = f">= {low}" if high is None else f"in [{low}, {high}]"
+        raise ValueError(f"EnvConfig.{name} must be an int {allowed}, got {value}")
+    return int(value)
+
+
+@dataclasses.dataclass(frozen=True)
+class EnvConfig:
+    """Everything that defines an episode distribution. Angles in degrees, lengths in km, times in s.
+
+    ``target_rate_per_hour=None`` draws the rate U[``target_rate_range_per_hour``] per episode (the
+    paper's training set-up, U[100, 1000]). ``seed`` seeds the first reset; later resets continue the
+    same random stream unless ``reset(seed=...)`` is given.
+    """
+
+    # Constellation.
+    constellation: str = "ring"
+    n_satellites: int = 6
+    alt_km: float = 800.0
+    inclination_deg: float | None = None  # None: 90 (ring), 60 (string), 53 (walker)
+    string_spacing_deg: float = 10.0
+    walker_planes: int = 1
+    walker_phasing: int = 0
+    # Targets.
+    target_rate_per_hour: float | None = None
+    target_rate_range_per_hour: tuple[float, float] = (100.0, 1000.0)
+    # Communication.
+    comm: str = "free"
+    comm_period_s: float = 50.0
+    comm_range_km: float | None = None
+    # Episode and interface.
+    episode_orbits: float = 15.0
+    n_obs_targets: int = 32
+    epoch_utc: _dt.datetime = DEFAULT_EPOCH_UTC
+    seed: int | None = None
+    observe_all: bool = False  # refresh busy agents' observations at every step too
+    render_mode: str | None = None
+    # Instruments.
+    min_elevation_deg: float = 58.0
+    scan_radius_km: float = 500.0
+    scan_warmup_s: float = 45.0
+    scan_active_s: float = 90.0
+    scan_processing_s: float = 45.0
+    scan_nadir_tolerance_deg: float = 3.0
+    settle_tolerance_mrp: float = 0.01
+    # Dynamics.
+    initial_wheel_speed_max_rpm: float = 1500.0
+    j2: bool = True
+    drag: DragModel | None = None
+
+    def __post_init__(self):
+        if self.constellation not in CONSTELLATIONS:
+            raise ValueError(f"EnvConfig.constellation must be one of {CONSTELLATIONS}, got {self.constellation!r}")
+        _int(self.n_satellites, "n_satellites", 1, 100)
+        _real(self.alt_km, "alt_km", _constellations.MIN_ALTITUDE_KM, _constellations.MAX_ALTITUDE_KM, unit="km")
+        if self.inclination_deg is not None:
+            _real(self.inclination_deg, "inclination_deg", 0.0, 180.0, unit="deg")
+        _real(self.string_spacing_deg, "string_spacing_deg", 0.0, 360.0, low_open=True, unit="deg")
+        _int(self.walker_planes, "walker_planes", 1)
+        _int(self.walker_phasing, "walker_phasing", 0)
+        lo_hi = self.target_rate_range_per_hour
+        if not (isinstance(lo_hi, tuple) and len(lo_hi) == 2):
+            raise ValueError(f"EnvConfig.target_rate_range_per_hour must be a (low, high) tuple, got {lo_hi!r}")
+        _real(lo_hi[0], "target_rate_range_per_hour[0]", 0.0, 1e5, low_open=True, unit="targets/h")
+        _real(lo_hi[1], "target_rate_range_per_hour[1]", lo_hi[0], 1e5, unit="targets/h")
+        if self.target_rate_per_hour is not None:
+            _real(self.target_rate_per_hour, "target_rate_per_hour", 0.0, 1e5, low_open=True, unit="targets/h")
+        if self.comm not in COMM_MODES:
+            raise ValueError(f"EnvConfig.comm must be one of {COMM_MODES}, got {self.comm!r}")
+        try:
+            CommConfig(self.comm, self.comm_period_s, self.comm_range_km)
+        except ValueError as exc:
+            raise ValueError(f"EnvConfig: {exc}") from None
+        _real(self.episode_orbits, "episode_orbits", 0.0, 100.0, low_open=True, unit="orbits")
+        _int(self.n_obs_targets, "n_obs_targets", 1, 1024)
+        try:
+            check_epoch(self.epoch_utc)
+        except ValueError as exc:
+            raise ValueError(f"EnvConfig.epoch_utc: {exc}") from None
+        if self.seed is not None:
+            _int(self.seed, "seed", 0)
+        if not isinstance(self.observe_all, bool):
+            raise ValueError(f"EnvConfig.observe_all must be a bool, got {self.observe_all!r}")
+        if self.render_mode is not None:
+            raise ValueError(
+                f"EnvConfig.render_mode must be None in this version of tipcue (offscreen 'rgb_array' "
+                f"rendering is not available yet), got {self.render_mode!r}"
+            )
+        _real(self.min_elevation_deg, "min_elevation_deg", 0.0, 90.0, low_open=True, unit="deg")
+        _real(self.scan_radius_km, "scan_radius_km", 0.0, 5000.0, low_open=True, unit="km")
+        _real(self.scan_warmup_s, "scan_warmup_s", 0.0, 3600.0, unit="s")
+        _real(self.scan_active_s, "scan_active_s", 0.0, 3600.0, low_open=True, unit="s")
+        _real(self.scan_processing_s, "scan_processing_s", 0.0, 3600.0, unit="s")
+        _real(self.scan_nadir_tolerance_deg, "scan_nadir_tolerance_deg", 0.0, 90.0, low_open=True, unit="deg")
+        _real(self.settle_tolerance_mrp, "settle_tolerance_mrp", 0.0, 1.0, low_open=True)
+        _real(self.initial_wheel_speed_max_rpm, "initial_wheel_speed_max_rpm", 0.0, 6000.0, unit="rpm")
+        if not isinstance(self.j2, bool):
+            raise ValueError(f"EnvConfig.j2 must be a bool, got {self.j2!r}")
+        if self.drag is not None and not isinstance(self.drag, DragModel):
+            raise ValueError(f"EnvConfig.drag must be None or a tipcue.orbit.DragModel, got {self.drag!r}")
+        # Geometry errors (string wrap, Walker divisibility) surface here, not at reset.
+        self.build_constellation()
+
+    @property
+    def comm_config(self) -> CommConfig:
+        return CommConfig(self.comm, self.comm_period_s, self.comm_range_km)
+
+    @property
+    def obs_size(self) -> int:
+        return 12 + 7 * self.n_obs_targets
+
+    def build_constellation(self) -> _constellations.Constellation:
+        inc = self.inclination_deg if self.inclination_deg is not None else DEFAULT_INCLINATION_DEG[self.constellation]
+        try:
+            if self.constellation == "ring":
+                return _constellations.ring(self.n_satellites, alt_km=self.alt_km, inclination_deg=inc)
+            if self.constellation == "string":
+                return _constellations.string(
+                    self.n_satellites, spacing_deg=self.string_spacing_deg, alt_km=self.alt_km, inclination_deg=inc
+                )
+            return _constellations.walker(self.n_satellites, self.walker_planes, self.walker_phasing, inc, self.alt_km)
+        except ValueError as exc:
+            raise ValueError(f"EnvConfig ({self.constellation}): {exc}") from None

@@ -1,0 +1,355 @@
+"""The asynchronous tip-and-cue simulation behind the PettingZoo and Gymnasium interfaces.
+
+One clock in control periods ``k`` (``t = k * Tc``). Every satellite runs one action at a time:
+
+* **scan** (action N): nadir pointing for ``warmup + active + processing`` seconds (45 + 90 + 45).
+  Each control instant of the active part at which the boresight is within
+  ``scan_nadir_tolerance_deg`` of nadir is a scanned instant; at the end of processing the targets
+  within ``scan_radius_km`` of the sub-satellite point at a scanned instant, appeared by then, join
+  the scanner's known set K_s.
+* **image** (action i < N, unmasked): point at upcoming target i and take the image at the first
+  control instant inside its window (``t_open <= t <= t_close``) at which the attitude is settled.
+  The action also ends, unpaid, at the first instant after the window closes, or at the broadcast
+  instant at which the satellite hears that the target was already imaged.
+* **masked** image action (a padded slot): legal but useless; it ends, unpaid, after one control
+  period, with the satellite's pointing unchanged, and is logged.
+
+``run()`` advances until at least one action ends (or the episode is over) and returns; only the
+satellites whose action ended must decide. Within one instant, events are processed in this order:
+images (with the reward ledger: same-instant first images split), scan recording, scan
+completions, window-closed failures, masked-action ends, the communication broadcast (then
+imaging satellites that heard their target was imaged give up), the end of the episode.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..attitude import AttitudeConfig, AttitudeSim, quat_to_dcm_NB, random_initial_state
+from ..mission import (
+    Knowledge,
+    RewardLedger,
+    build_target_tree,
+    compute_access_windows,
+    sample_targets,
+    scanned_targets,
+)
+from ..mission.upcoming import UpcomingTargets
+from ..orbit import Ephemeris, earth_rotation_angle_rad
+from ..orbit.constants import OMEGA_EARTH_RAD_S
+from ..orbit.frames import eci_to_ecef
+from .config import EnvConfig
+from .events import EventLog
+from .observation import ObsLayout, build_observations
+
+IDLE, SCAN, IMAGE, MASKED = 0, 1, 2, 3
+_NEVER = np.iinfo(np.int64).max
+
+
+class TipCueSimulation:
+    """Episode state and the event loop (no RL API: see :mod:`tipcue.env.parallel`)."""
+
+    def __init__(self, config: EnvConfig, attitude_config: AttitudeConfig | None = None):
+        self.config = config
+        self.attitude_config = attitude_config if attitude_config is not None else AttitudeConfig()
+        tc = self.attitude_config.control_period_s
+        self.control_period_s = tc
+        self.constellation = config.build_constellation()
+        self.n_satellites = self.constellation.n_satellites
+        self.n_obs = config.n_obs_targets
+        self.layout = ObsLayout(self.n_obs)
+        self.episode_s = float(config.episode_orbits * self.constellation.period_s[0])
+        self.k_final = int(math.floor(self.episode_s / tc + 1e-9))
+
+        def steps(seconds: float, name: str) -> int:
+            k = round(seconds / tc)
+            if abs(k * tc - seconds) > 1e-9:
+                raise ValueError(f"EnvConfig.{name} = {seconds} s must be a multiple of the control period {tc} s")
+            return int(k)
+
+        self._k_warmup = steps(config.scan_warmup_s, "scan_warmup_s")
+        self._k_active = steps(config.scan_active_s, "scan_active_s")
+        self._k_processing = steps(config.scan_processing_s, "scan_processing_s")
+        self._k_comm = steps(config.comm_period_s, "comm_period_s") if config.comm != "none" else 0
+        self._scan_tol_mrp = math.tan(math.radians(config.scan_nadir_tolerance_deg) / 4.0)
+        self.theta0_rad = earth_rotation_angle_rad(config.epoch_utc)
+        self._r0, self._v0 = self.constellation.initial_state_eci()
+        # The ephemeris does not depend on the episode's random draws: compute it once.
+        self.ephemeris = Ephemeris.compute(self._r0, self._v0, self.episode_s + 2 * tc, j2=config.j2, drag=config.drag)
+        att_cfg = self.attitude_config
+        if config.settle_tolerance_mrp != att_cfg.settle_tolerance_mrp:
+            att_cfg = type(att_cfg)(**{**att_cfg.__dict__, "settle_tolerance_mrp": config.settle_tolerance_mrp})
+            self.attitude_config = att_cfg
+        self.attitude = AttitudeSim(self.n_satellites, att_cfg, ephemeris=self.ephemeris, theta0_rad=self.theta0_rad)
+        self.k = 0
+
+    # ------------------------------------------------------------------ episode set-up
+    def reset(self, episode_seed: np.random.SeedSequence) -> None:
+        """Draw a new episode (rate, targets, initial attitudes) from ``episode_seed``."""
+        cfg = self.config
+        rate_rng, target_rng, attitude_rng = (np.random.default_rng(s) for s in episode_seed.spawn(3))
+        lo, hi = cfg.target_rate_range_per_hour
+        self.rate_per_hour = (
+            float(cfg.target_rate_per_hour) if cfg.target_rate_per_hour is not None else float(rate_rng.uniform(lo, hi))
+        )
+        self.targets = sample_targets(target_rng, self.rate_per_hour, self.episode_s)
+        # With one padding row, so that gathers stay valid when there are no targets at all.
+        self._target_ecef_padded = np.vstack([self.targets.r_ecef_m, np.zeros((1, 3))])
+        self._priority_padded = np.append(self.targets.priority, 0.0)
+        self.target_tree = build_target_tree(self.targets.u_ecef)
+        self.windows = compute_access_windows(
+            self.ephemeris,
+            self.theta0_rad,
+            self.targets.u_ecef,
+            t_end_s=self.episode_s,
+            appear_time_s=self.targets.appear_time_s,
+            min_elevation_rad=math.radians(cfg.min_elevation_deg),
+        )
+        n, n_t = self.n_satellites, self.targets.n_targets
+        self.knowledge = Knowledge(n, n_t, cfg.comm_config)
+        self.ledger = RewardLedger(self.targets.priority)
+        self.upcoming = UpcomingTargets(self.windows)
+        self.log = EventLog(n)
+        sigma, omega, wheels = random_initial_state(attitude_rng, n, cfg.initial_wheel_speed_max_rpm)
+        self.attitude.reset(sigma, omega, wheels)
+        self.k = 0
+        self.kind = np.full(n, IDLE, dtype=np.int8)
+        self.k_start = np.zeros(n, dtype=np.int64)
+        self.k_end = np.full(n, _NEVER, dtype=np.int64)  # scan end / masked end
+        self.k_open = np.full(n, _NEVER, dtype=np.int64)  # image: first valid instant
+        self.k_last = np.full(n, -1, dtype=np.int64)  # image: last valid instant
+        # The instants at which each satellite's current action changes phase or ends.
+        self.k_events = np.full((n, 3), _NEVER, dtype=np.int64)
+        self.image_target = np.full(n, -1, dtype=np.intp)
+        self.last_decision_k = np.zeros(n, dtype=np.int64)
+        self.deciding = np.ones(n, dtype=bool)
+        self.truncated = False
+        self._scan_instants: list[list[np.ndarray]] = [[] for _ in range(n)]
+        self._obs_rows = np.full((n, self.n_obs), -1, dtype=np.intp)
+        self.first_reveal_s = np.full(n_t, np.inf)
+        self.first_scanner = np.full(n_t, -1, dtype=np.intp)
+        self.first_imager = np.full(n_t, -1, dtype=np.intp)
+
+    @property
+    def t_s(self) -> float:
+        return self.k * self.control_period_s
+
+    # ------------------------------------------------------------------ observations
+    def upcoming_rows(self, sat: int) -> np.ndarray:
+        rows = self.upcoming.first(sat, self.t_s, self.n_obs)
+        out = np.full(self.n_obs, -1, dtype=np.intp)
+        out[: rows.size] = rows
+        return out
+
+    def observe(self, sats: np.ndarray):
+        """Observations [M, 12 + 7N] and action masks [M, N + 1] of satellites ``sats`` [M] now.
+
+        Also fixes which window each of their image actions refers to (until they next observe).
+        """
+        t = self.t_s
+        rows = np.full((sats.size, self.n_obs), -1, dtype=np.intp)
+        for i, s in enumerate(sats.tolist()):
+            held = self.upcoming.first(s, t, self.n_obs)
+            rows[i, : held.size] = held
+        self._obs_rows[sats] = rows
+        valid = rows >= 0
+        w = self.windows
+        if w.n_windows:
+            safe = np.where(valid, rows, 0)
+            tgt, t_open, t_close = w.target[safe], w.t_open_s[safe], w.t_close_s[safe]
+        else:  # no access at all this episode: every image slot is padding
+            tgt = np.zeros(rows.shape, dtype=np.intp)
+            t_open = t_close = np.zeros(rows.shape)
+        r, v = self.ephemeris.at(t)
+        theta = self.theta0_rad + OMEGA_EARTH_RAD_S * t
+        obs = build_observations(
+            self.layout, t, theta, r[sats], v[sats], quat_to_dcm_NB(self.attitude.quat_BN[sats]),
+            self.attitude.omega_BN_B[sats], self._target_ecef_padded[tgt], self._priority_padded[tgt],
+            t_open, t_close, valid,
+        )  # fmt: skip
+        mask = np.ones((sats.size, self.n_obs + 1), dtype=np.int8)
+        mask[:, : self.n_obs] = valid
+        return obs, mask
+
+    # ------------------------------------------------------------------ actions
+    def apply(self, sat: int, action: int) -> None:
+        """Start ``action`` for deciding satellite ``sat`` at the current instant."""
+        k = self.k
+        self.deciding[sat] = False
+        self.last_decision_k[sat] = k
+        self.k_start[sat] = k
+        self.k_end[sat] = _NEVER
+        self.k_open[sat] = _NEVER
+        self.k_last[sat] = -1
+        self.image_target[sat] = -1
+        ev = self.k_events[sat]
+        ev[:] = _NEVER
+        if action == self.n_obs:
+            self.kind[sat] = SCAN
+            self.k_end[sat] = k + self._k_warmup + self._k_active + self._k_processing
+            ev[0], ev[1], ev[2] = k + self._k_warmup, k + self._k_warmup + self._k_active, self.k_end[sat]
+            self._scan_instants[sat] = []
+            self.attitude.point_nadir([sat])
+            self.log.decision(self.t_s, sat, action, -1)
+            return
+        row = self._obs_rows[sat, action]
+        if row < 0:
+            self.kind[sat] = MASKED
+            self.k_end[sat] = k + 1
+            ev[0] = k + 1
+            self.log.decision(self.t_s, sat, action, -1)
+            self.log.failure(self.t_s, sat, -1, "masked")
+            return
+        tc = self.control_period_s
+        target = int(self.windows.target[row])
+        self.kind[sat] = IMAGE
+        self.image_target[sat] = target
+        self.k_open[sat] = max(k + 1, int(math.ceil(self.windows.t_open_s[row] / tc - 1e-9)))
+        self.k_last[sat] = int(math.floor(self.windows.t_close_s[row] / tc + 1e-9))
+        ev[0], ev[1] = self.k_open[sat], self.k_last[sat] + 1
+        self.attitude.point_at([sat], self.targets.r_ecef_m[target][None])
+        self.log.decision(self.t_s, sat, action, target)
+
+    # ------------------------------------------------------------------ the event loop
+    def _next_event(self) -> int:
+        """The next instant after now at which something is scheduled to happen."""
+        k = self.k
+        ev = self.k_events
+        nxt = min(int(np.where(ev > k, ev, _NEVER).min()), self.k_final)
+        if self._k_comm:
+            nxt = min(nxt, (k // self._k_comm + 1) * self._k_comm)
+        return nxt
+
+    def run(self) -> np.ndarray:
+        """Advance until at least one action ends (or the episode ends); returns rewards [S]."""
+        if self.truncated:
+            raise RuntimeError("the episode is over: call reset()")
+        if self.deciding.any():
+            raise RuntimeError(f"satellites {np.flatnonzero(self.deciding).tolist()} must be given an action first")
+        rewards = np.zeros(self.n_satellites)
+        while True:
+            k_next = self._next_event()
+            k1 = self.k + 1
+            watch = (self.kind == IMAGE) & (self.k_open <= k1) & (self.k_last >= k1)
+            active = self._active_scanners(k1)
+            stop = np.flatnonzero(watch) if watch.any() else None
+            n = k_next - self.k
+            if active.any() and n > 1:
+                traj = self.attitude.advance_recorded(n, stop_when_settled=stop)
+                steps = traj.steps_run
+                if steps > 1:
+                    ok = traj.attitude_error_norm[1:steps] <= self._scan_tol_mrp  # [steps - 1, S]
+                    for s in np.flatnonzero(active):
+                        kk = self.k + 1 + np.flatnonzero(ok[:, s])
+                        if kk.size:
+                            self._scan_instants[s].append(kk)
+            else:
+                steps = self.attitude.advance(n, stop_when_settled=stop)
+            if steps == 0:
+                # A satellite that just started an image action is already settled on its target at
+                # this (processed) instant; its first chance to image is the next one.
+                steps = self.attitude.advance(1)
+            self.k += steps
+            if self._process_instant(rewards):
+                return rewards
+
+    def _active_scanners(self, k: int) -> np.ndarray:
+        ks = self.k_start
+        return (self.kind == SCAN) & (ks + self._k_warmup <= k) & (k < ks + self._k_warmup + self._k_active)
+
+    def _end_action(self, sats) -> None:
+        self.kind[sats] = IDLE
+        self.deciding[sats] = True
+        self.k_events[sats] = _NEVER
+
+    def _process_instant(self, rewards: np.ndarray) -> bool:
+        """All events at the current instant; True when some satellite must decide (or the episode ended)."""
+        k, t = self.k, self.t_s
+        kn = self.knowledge
+        kind = self.kind
+        is_img = kind == IMAGE
+        is_scan = kind == SCAN
+        # Images.
+        img = is_img & (self.k_open <= k) & (self.k_last >= k)
+        if img.any():
+            img &= self.attitude.settled
+            if img.any():
+                sats = np.flatnonzero(img)
+                targets = self.image_target[sats]
+                paid, first = self.ledger.record(t, targets)
+                for s, j, r, f in zip(sats.tolist(), targets.tolist(), paid.tolist(), first.tolist()):
+                    rewards[s] += r
+                    kn.learn_imaged(s, [j])
+                    self.upcoming.remove(s, [j])
+                    if f and self.first_imager[j] < 0:
+                        self.first_imager[j] = s
+                    self.log.image(t, s, j, r, f)
+                self._end_action(sats)
+                is_img &= ~img
+        if is_scan.any():
+            # Scan recording and completions.
+            active = self._active_scanners(k)
+            if active.any():
+                active &= self.attitude.attitude_error_norm <= self._scan_tol_mrp
+                for s in np.flatnonzero(active).tolist():
+                    self._scan_instants[s].append(np.array([k]))
+            done = is_scan & (self.k_end == k)
+            if done.any():
+                for s in np.flatnonzero(done).tolist():
+                    self._complete_scan(s)
+                self._end_action(done)
+        if is_img.any():
+            # Window closed before the image.
+            closed = is_img & (self.k_last < k)
+            if closed.any():
+                for s in np.flatnonzero(closed).tolist():
+                    self.log.failure(t, s, int(self.image_target[s]), "window_closed")
+                self._end_action(closed)
+        masked = (kind == MASKED) & (self.k_end <= k)
+        if masked.any():
+            self._end_action(masked)
+        # Communication.
+        if self._k_comm and k > 0 and k % self._k_comm == 0:
+            r_eci = self.ephemeris.at(t)[0] if self.config.comm == "range" else None
+            new_known, new_imaged = kn.broadcast(r_eci)
+            for s in range(self.n_satellites):
+                if new_imaged[s].size:
+                    self.upcoming.remove(s, new_imaged[s])
+                if new_known[s].size:
+                    self.upcoming.add(s, new_known[s], t)
+            imaging = np.flatnonzero(self.kind == IMAGE)
+            if imaging.size:
+                gave_up = imaging[kn.imaged[imaging, self.image_target[imaging]]]
+                for s in gave_up.tolist():
+                    self.log.failure(t, s, int(self.image_target[s]), "already_imaged")
+                if gave_up.size:
+                    self._end_action(gave_up)
+        if k >= self.k_final:
+            self.truncated = True
+            self.log.finish(t, self.kind == SCAN, self.k_start * self.control_period_s)
+            return True
+        return bool(self.deciding.any())
+
+    def _complete_scan(self, s: int) -> None:
+        t = self.t_s
+        t_start = self.k_start[s] * self.control_period_s
+        parts = self._scan_instants[s]
+        ks = np.unique(np.concatenate(parts)) if parts else np.zeros(0, dtype=np.int64)
+        revealed = np.zeros(0, dtype=np.intp)
+        if ks.size:
+            t_seen = ks * self.control_period_s
+            r_eci, _ = self.ephemeris.at_time_major(t_seen)
+            theta = self.theta0_rad + OMEGA_EARTH_RAD_S * t_seen
+            r_ecef = eci_to_ecef(r_eci[:, s], theta)
+            revealed = scanned_targets(
+                self.target_tree, self.targets.appear_time_s, r_ecef, t_seen, self.config.scan_radius_km * 1e3
+            )
+        new = self.knowledge.learn_scanned(s, revealed)
+        self.upcoming.add(s, new, t)
+        first = new[~np.isfinite(self.first_reveal_s[new])]
+        self.first_reveal_s[first] = t
+        self.first_scanner[first] = s
+        self.log.scan(t_start, t, s, int(ks.size), int(revealed.size), int(new.size))
+        self._scan_instants[s] = []

@@ -1,0 +1,190 @@
+"""The observation: Table 1 of the paper, 12 + 7N floats per satellite, each scaled to O(1).
+
+Layout (N = ``n_obs_targets``; ``ObsLayout`` gives the slices):
+
+=====================  ======  ==================================================================  =============
+slice                  size    quantity                                                            scale
+=====================  ======  ==================================================================  =============
+``omega``              3       body angular rate relative to the Earth, Hill components             / 3 deg/s
+``boresight``          3       instrument (+z) direction, Hill components (unit vector)             1
+``r_ecef``             3       Earth-fixed position                                                 / R_earth
+``v_ecef``             3       Earth-fixed (Earth-relative) velocity                                / 7.5 km/s
+``priority``           N       target priorities r_n                                                1 (in [0, 1])
+``target_hill``        3N      target position relative to the satellite, Hill components, target  / 1000 km
+                               after target (x0, y0, z0, x1, ...)
+``pointing_error``     N       angle between the boresight and the direction to the target          / pi
+``window_open``        N       open time of the target's upcoming window, relative to now           / 1000 s
+``window_close``       N       close time of that window, relative to now                            / 1000 s
+=====================  ======  ==================================================================  =============
+
+Targets are the satellite's upcoming targets (known, not imaged, window not closed) in order of
+window opening; slots beyond the available ones are zeros and their image actions are masked.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from ..orbit.constants import OMEGA_EARTH_RAD_S, R_EARTH_M
+
+RATE_SCALE_RAD_S = math.radians(3.0)
+POSITION_SCALE_M = R_EARTH_M
+VELOCITY_SCALE_M_S = 7500.0
+TARGET_DISTANCE_SCALE_M = 1.0e6
+ANGLE_SCALE_RAD = math.pi
+TIME_SCALE_S = 1000.0
+
+
+@dataclasses.dataclass(frozen=True)
+class ObsLayout:
+    n_targets: int
+
+    @property
+    def size(self) -> int:
+        return 12 + 7 * self.n_targets
+
+    def _s(self, start, length) -> slice:
+        return slice(start, start + length)
+
+    @property
+    def omega(self) -> slice:
+        return slice(0, 3)
+
+    @property
+    def boresight(self) -> slice:
+        return slice(3, 6)
+
+    @property
+    def r_ecef(self) -> slice:
+        return slice(6, 9)
+
+    @property
+    def v_ecef(self) -> slice:
+        return slice(9, 12)
+
+    @property
+    def priority(self) -> slice:
+        return self._s(12, self.n_targets)
+
+    @property
+    def target_hill(self) -> slice:
+        return self._s(12 + self.n_targets, 3 * self.n_targets)
+
+    @property
+    def pointing_error(self) -> slice:
+        return self._s(12 + 4 * self.n_targets, self.n_targets)
+
+    @property
+    def window_open(self) -> slice:
+        return self._s(12 + 5 * self.n_targets, self.n_targets)
+
+    @property
+    def window_close(self) -> slice:
+        return self._s(12 + 6 * self.n_targets, self.n_targets)
+
+    def decode(self, obs: np.ndarray) -> dict:
+        """Unscaled quantities (SI units) from observations [..., size]: a dict of arrays."""
+        obs = np.asarray(obs, dtype=float)
+        lead = obs.shape[:-1]
+        return {
+            "omega_BE_H_rad_s": obs[..., self.omega] * RATE_SCALE_RAD_S,
+            "boresight_H": obs[..., self.boresight],
+            "r_ecef_m": obs[..., self.r_ecef] * POSITION_SCALE_M,
+            "v_ecef_m_s": obs[..., self.v_ecef] * VELOCITY_SCALE_M_S,
+            "priority": obs[..., self.priority],
+            "target_hill_m": obs[..., self.target_hill].reshape(lead + (self.n_targets, 3)) * TARGET_DISTANCE_SCALE_M,
+            "pointing_error_rad": obs[..., self.pointing_error] * ANGLE_SCALE_RAD,
+            "window_open_in_s": obs[..., self.window_open] * TIME_SCALE_S,
+            "window_close_in_s": obs[..., self.window_close] * TIME_SCALE_S,
+        }
+
+
+def _observation_kernel(out, t_s, theta_rad, r, v, dcm_NB, omega_B, tgt_ecef, prio, t_open, t_close, valid):
+    """Fill ``out`` [M, 12 + 7N] (see the module docstring); plain loops, compiled by numba."""
+    n_sat, n_tgt = valid.shape
+    c, s = math.cos(theta_rad), math.sin(theta_rad)
+    for m in range(n_sat):
+        rx, ry, rz = r[m, 0], r[m, 1], r[m, 2]
+        vx, vy, vz = v[m, 0], v[m, 1], v[m, 2]
+        rn = math.sqrt(rx * rx + ry * ry + rz * rz)
+        orx, ory, orz = rx / rn, ry / rn, rz / rn
+        hx, hy, hz = ry * vz - rz * vy, rz * vx - rx * vz, rx * vy - ry * vx
+        hn = math.sqrt(hx * hx + hy * hy + hz * hz)
+        ohx, ohy, ohz = hx / hn, hy / hn, hz / hn
+        otx, oty, otz = ohy * orz - ohz * ory, ohz * orx - ohx * orz, ohx * ory - ohy * orx
+        # Body rate relative to the Earth, ECI components, then Hill.
+        wx = dcm_NB[m, 0, 0] * omega_B[m, 0] + dcm_NB[m, 0, 1] * omega_B[m, 1] + dcm_NB[m, 0, 2] * omega_B[m, 2]
+        wy = dcm_NB[m, 1, 0] * omega_B[m, 0] + dcm_NB[m, 1, 1] * omega_B[m, 1] + dcm_NB[m, 1, 2] * omega_B[m, 2]
+        wz = dcm_NB[m, 2, 0] * omega_B[m, 0] + dcm_NB[m, 2, 1] * omega_B[m, 1] + dcm_NB[m, 2, 2] * omega_B[m, 2]
+        wz -= OMEGA_EARTH_RAD_S
+        out[m, 0] = (orx * wx + ory * wy + orz * wz) / RATE_SCALE_RAD_S
+        out[m, 1] = (otx * wx + oty * wy + otz * wz) / RATE_SCALE_RAD_S
+        out[m, 2] = (ohx * wx + ohy * wy + ohz * wz) / RATE_SCALE_RAD_S
+        bx, by, bz = dcm_NB[m, 0, 2], dcm_NB[m, 1, 2], dcm_NB[m, 2, 2]
+        out[m, 3] = orx * bx + ory * by + orz * bz
+        out[m, 4] = otx * bx + oty * by + otz * bz
+        out[m, 5] = ohx * bx + ohy * by + ohz * bz
+        # Earth-fixed position and Earth-relative velocity.
+        ex, ey = c * rx + s * ry, -s * rx + c * ry
+        out[m, 6], out[m, 7], out[m, 8] = ex / POSITION_SCALE_M, ey / POSITION_SCALE_M, rz / POSITION_SCALE_M
+        evx = c * vx + s * vy + OMEGA_EARTH_RAD_S * ey
+        evy = -s * vx + c * vy - OMEGA_EARTH_RAD_S * ex
+        out[m, 9], out[m, 10], out[m, 11] = evx / VELOCITY_SCALE_M_S, evy / VELOCITY_SCALE_M_S, vz / VELOCITY_SCALE_M_S
+        for n in range(n_tgt):
+            if not valid[m, n]:
+                continue
+            gx, gy, gz = tgt_ecef[m, n, 0], tgt_ecef[m, n, 1], tgt_ecef[m, n, 2]
+            dx = c * gx - s * gy - rx  # target (rotated to ECI) minus satellite
+            dy = s * gx + c * gy - ry
+            dz = gz - rz
+            dist = math.sqrt(dx * dx + dy * dy + dz * dz)
+            cos_err = (dx * bx + dy * by + dz * bz) / dist if dist > 0.0 else 1.0
+            cos_err = min(1.0, max(-1.0, cos_err))
+            out[m, 12 + n] = prio[m, n]
+            base = 12 + n_tgt + 3 * n
+            out[m, base] = (orx * dx + ory * dy + orz * dz) / TARGET_DISTANCE_SCALE_M
+            out[m, base + 1] = (otx * dx + oty * dy + otz * dz) / TARGET_DISTANCE_SCALE_M
+            out[m, base + 2] = (ohx * dx + ohy * dy + ohz * dz) / TARGET_DISTANCE_SCALE_M
+            out[m, 12 + 4 * n_tgt + n] = math.acos(cos_err) / ANGLE_SCALE_RAD
+            out[m, 12 + 5 * n_tgt + n] = (t_open[m, n] - t_s) / TIME_SCALE_S
+            out[m, 12 + 6 * n_tgt + n] = (t_close[m, n] - t_s) / TIME_SCALE_S
+
+
+try:  # numba is a dependency; without it the same loops run as plain Python (slowly)
+    import numba
+
+    _observation_kernel = numba.njit(cache=True, nogil=True)(_observation_kernel)
+except ImportError:  # pragma: no cover
+    pass
+
+
+def build_observations(
+    layout: ObsLayout,
+    t_s: float,
+    theta_rad: float,
+    r_eci_m: np.ndarray,
+    v_eci_m_s: np.ndarray,
+    dcm_NB: np.ndarray,
+    omega_BN_B: np.ndarray,
+    target_ecef_m: np.ndarray,
+    priority: np.ndarray,
+    t_open_s: np.ndarray,
+    t_close_s: np.ndarray,
+    valid: np.ndarray,
+) -> np.ndarray:
+    """Observations [M, 12 + 7N] (float32) of M satellites at one instant.
+
+    Satellite arrays are [M, 3] (``dcm_NB`` [M, 3, 3], body to ECI); target arrays are [M, N(, 3)]
+    with ``valid`` [M, N] marking real (not padded) slots; padded slots stay zero.
+    """
+    out = np.zeros((r_eci_m.shape[0], layout.size))
+    f64 = np.ascontiguousarray
+    _observation_kernel(
+        out, float(t_s), float(theta_rad), f64(r_eci_m, float), f64(v_eci_m_s, float), f64(dcm_NB, float),
+        f64(omega_BN_B, float), f64(target_ecef_m, float), f64(priority, float), f64(t_open_s, float),
+        f64(t_close_s, float), f64(valid, np.bool_),
+    )  # fmt: skip
+    return out.astype(np.float32)

@@ -1,0 +1,177 @@
+"""The PettingZoo ``ParallelEnv`` of the asynchronous tip-and-cue semi-MDP."""
+
+from __future__ import annotations
+
+import dataclasses
+import numbers
+
+import gymnasium
+import numpy as np
+from gymnasium import spaces
+from pettingzoo import ParallelEnv
+
+from .config import EnvConfig
+from .core import TipCueSimulation
+from .metrics import episode_metrics
+
+
+def agent_name(index: int) -> str:
+    return f"sat_{index}"
+
+
+class TipCueParallelEnv(ParallelEnv):
+    """Every satellite is an agent (``"sat_0"`` ... ``"sat_{S-1}"``), live for the whole episode.
+
+    ``step(actions)`` uses the actions of the agents that must decide (``infos[agent]["needs_action"]``)
+    and ignores the others' entries; it simulates until at least one agent's action ends. Each
+    agent's info carries ``needs_action``, ``dt`` (simulated seconds since its last decision), ``t``
+    (the clock) and ``action_mask``. Rewards are those received during the step. After
+    ``episode_orbits`` orbits every agent is truncated and its final info holds ``episode_metrics``.
+
+    Observations are refreshed for the agents that must decide (and for every agent at reset and at
+    the end of the episode); an agent that is busy keeps the observation of its last decision, which
+    it does not act on. ``EnvConfig(observe_all=True)`` refreshes every agent at every step instead.
+    """
+
+    metadata = {"name": "tipcue_v0", "render_modes": [], "is_parallelizable": True}
+
+    def __init__(self, config: EnvConfig | None = None, **overrides):
+        if config is None:
+            config = EnvConfig(**overrides)
+        elif overrides:
+            config = dataclasses.replace(config, **overrides)
+        if not isinstance(config, EnvConfig):
+            raise ValueError(f"config must be a tipcue.EnvConfig, got {type(config).__name__}")
+        self.config = config
+        self.render_mode = config.render_mode
+        self.sim = TipCueSimulation(config)
+        n = self.sim.n_satellites
+        self.possible_agents = [agent_name(i) for i in range(n)]
+        self._index = {a: i for i, a in enumerate(self.possible_agents)}
+        self.agents: list[str] = []
+        n_act = config.n_obs_targets + 1
+        self._observation_space = spaces.Dict({
+            "observation": spaces.Box(-np.inf, np.inf, (config.obs_size,), np.float32),
+            "action_mask": spaces.Box(0, 1, (n_act,), np.int8),
+        })
+        self._action_space = spaces.Discrete(n_act)
+        self._seed_seq = np.random.SeedSequence(config.seed)
+        self._obs = None
+        self._mask = None
+
+    # ------------------------------------------------------------------ spaces
+    def observation_space(self, agent):
+        self._check_agent(agent)
+        return self._observation_space
+
+    def action_space(self, agent):
+        self._check_agent(agent)
+        return self._action_space
+
+    def _check_agent(self, agent) -> int:
+        if agent not in self._index:
+            raise ValueError(f"unknown agent {agent!r}; the agents are {self.possible_agents}")
+        return self._index[agent]
+
+    # ------------------------------------------------------------------ API
+    def reset(self, seed=None, options=None):
+        if seed is not None:
+            if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0:
+                raise ValueError(f"seed must be an int >= 0 or None, got {seed!r}")
+            self._seed_seq = np.random.SeedSequence(int(seed))
+        (episode_seed,) = self._seed_seq.spawn(1)
+        self.sim.reset(episode_seed)
+        self.agents = list(self.possible_agents)
+        self._obs, self._mask = self.sim.observe(np.arange(self.sim.n_satellites))
+        return self._observations(), self._infos()
+
+    def step(self, actions):
+        if not self.agents:
+            raise RuntimeError("the episode is over (or reset() was never called): call reset()")
+        if not isinstance(actions, dict):
+            raise ValueError(f"actions must be a dict agent -> int, got {type(actions).__name__}")
+        for agent in actions:
+            self._check_agent(agent)
+        sim = self.sim
+        deciding = np.flatnonzero(sim.deciding)
+        chosen = {}
+        n_act = self._action_space.n
+        for s in deciding.tolist():
+            agent = self.possible_agents[s]
+            if agent not in actions:
+                raise ValueError(
+                    f"agent {agent!r} must decide now (infos[{agent!r}]['needs_action'] is True) but has no action; "
+                    f"give an int in [0, {n_act - 1}]"
+                )
+            chosen[s] = _check_action(agent, actions[agent], n_act)
+        for s, a in chosen.items():
+            sim.apply(s, a)
+        rewards = sim.run()
+        fresh = (
+            np.arange(sim.n_satellites) if (self.config.observe_all or sim.truncated) else np.flatnonzero(sim.deciding)
+        )
+        if fresh.size:
+            # New buffers each step: observations already handed out must not change under the user.
+            self._obs, self._mask = self._obs.copy(), self._mask.copy()
+            self._obs[fresh], self._mask[fresh] = sim.observe(fresh)
+        obs = self._observations()
+        infos = self._infos()
+        rew = {a: float(rewards[i]) for i, a in enumerate(self.possible_agents)}
+        trunc = {a: sim.truncated for a in self.possible_agents}
+        term = {a: False for a in self.possible_agents}
+        if sim.truncated:
+            metrics = episode_metrics(sim)
+            for a in self.possible_agents:
+                infos[a]["episode_metrics"] = metrics
+            self.agents = []
+        return obs, rew, term, trunc, infos
+
+    def render(self):
+        gymnasium.logger.warn("tipcue: render() called without a render_mode; nothing is rendered")
+        return None
+
+    def close(self):
+        pass
+
+    # ------------------------------------------------------------------ helpers
+    def _observations(self):
+        return {
+            a: {"observation": self._obs[i], "action_mask": self._mask[i]} for i, a in enumerate(self.possible_agents)
+        }
+
+    def _infos(self):
+        sim = self.sim
+        t = sim.t_s
+        dt = (sim.k - sim.last_decision_k) * sim.control_period_s
+        return {
+            a: {
+                "needs_action": bool(sim.deciding[i]) and not sim.truncated,
+                "dt": float(dt[i]),
+                "t": t,
+                "action_mask": self._mask[i],
+            }
+            for i, a in enumerate(self.possible_agents)
+        }
+
+    def metrics(self) -> dict:
+        """Episode metrics so far (also in every agent's final info)."""
+        return episode_metrics(self.sim)
+
+    @property
+    def event_log(self):
+        return self.sim.log
+
+
+def _check_action(agent: str, action, n_actions: int) -> int:
+    if isinstance(action, np.ndarray) and action.shape == ():
+        action = action[()]
+    if isinstance(action, (bool, np.bool_)) or not isinstance(action, (numbers.Integral, np.integer)):
+        raise ValueError(
+            f"action for {agent!r} must be an int in [0, {n_actions - 1}] (image slot i, or {n_actions - 1} = scan), "
+            f"got {action!r} ({type(action).__name__})"
+        )
+    if not 0 <= int(action) < n_actions:
+        raise ValueError(
+            f"action for {agent!r} must be in [0, {n_actions - 1}] (image slot i, or {n_actions - 1} = scan), got {int(action)}"
+        )
+    return int(action)
