@@ -182,6 +182,7 @@ def test_missing_action_and_unknown_agent_raise():
         (dict(alt_km=150.0), "alt_km"),
         (dict(seed=-2), "seed"),
         (dict(render_mode="human"), "render_mode"),
+        (dict(knowledge="psychic"), "knowledge"),
         (dict(walker_planes=0, constellation="walker"), "walker_planes"),
     ],
 )

@@ -13,6 +13,8 @@ from ..orbit.epoch import DEFAULT_EPOCH_UTC, check_epoch
 from ..orbit.propagator import DragModel
 
 CONSTELLATIONS = ("ring", "string", "walker")
+KNOWLEDGE_MODES = ("scan", "oracle")
+RENDER_MODES = (None, "rgb_array")
 DEFAULT_INCLINATION_DEG = {"ring": 90.0, "string": 60.0, "walker": 53.0}
 
 
@@ -65,7 +67,8 @@ class EnvConfig:
     epoch_utc: _dt.datetime = DEFAULT_EPOCH_UTC
     seed: int | None = None
     observe_all: bool = False  # refresh busy agents' observations at every step too
-    render_mode: str | None = None
+    knowledge: str = "scan"  # "scan" (the paper) or "oracle": every target is known to all at appearance
+    render_mode: str | None = None  # None or "rgb_array"
     # Instruments.
     min_elevation_deg: float = 58.0
     scan_radius_km: float = 500.0
@@ -112,11 +115,10 @@ class EnvConfig:
             _int(self.seed, "seed", 0)
         if not isinstance(self.observe_all, bool):
             raise ValueError(f"EnvConfig.observe_all must be a bool, got {self.observe_all!r}")
-        if self.render_mode is not None:
-            raise ValueError(
-                f"EnvConfig.render_mode must be None in this version of tipcue (offscreen 'rgb_array' "
-                f"rendering is not available yet), got {self.render_mode!r}"
-            )
+        if self.knowledge not in KNOWLEDGE_MODES:
+            raise ValueError(f"EnvConfig.knowledge must be one of {KNOWLEDGE_MODES}, got {self.knowledge!r}")
+        if self.render_mode not in RENDER_MODES:
+            raise ValueError(f"EnvConfig.render_mode must be one of {RENDER_MODES}, got {self.render_mode!r}")
         _real(self.min_elevation_deg, "min_elevation_deg", 0.0, 90.0, low_open=True, unit="deg")
         _real(self.scan_radius_km, "scan_radius_km", 0.0, 5000.0, low_open=True, unit="km")
         _real(self.scan_warmup_s, "scan_warmup_s", 0.0, 3600.0, unit="s")
