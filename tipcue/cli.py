@@ -54,6 +54,12 @@ def _cmd_rollout(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_bench(args: argparse.Namespace) -> int:
+    from .benchmark.command import run
+
+    return run(args)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="tipcue",
@@ -99,6 +105,18 @@ def build_parser() -> argparse.ArgumentParser:
     ro.add_argument("--json", action="store_true", help="print the metrics as one JSON line")
     ro.add_argument("--no-progress", action="store_true", help="no progress bar")
     ro.set_defaults(func=_cmd_rollout)
+
+    from .benchmark.command import DESCRIPTION as _BENCH_DESCRIPTION, add_arguments as _bench_arguments
+
+    bench = sub.add_parser(
+        "bench",
+        help="benchmark policies over a grid (policy x ring|string x S x rate x comm x seed): the paper's "
+        "Table 2 and Figures 3-9 analogues and its claims",
+        description=_BENCH_DESCRIPTION,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    _bench_arguments(bench)
+    bench.set_defaults(func=_cmd_bench)
     return parser
 
 

@@ -79,8 +79,9 @@ def format_summary(metrics: dict) -> str:
 
 def rollout(config: EnvConfig, policy_name: str, seed: int | None, progress: bool = True, log_json=None,
             log_csv=None, as_json: bool = False) -> dict:
-    from .policies import make_policy
+    from .policies import config_for, make_policy
 
+    config = config_for(policy_name, config)  # e.g. the oracle needs knowledge="oracle"
     env = TipCueParallelEnv(config)
     policy = make_policy(policy_name, config.n_obs_targets, seed=seed)
     metrics = run_episode(env, policy, seed=seed, progress=progress)

@@ -14,6 +14,13 @@ One clock in control periods ``k`` (``t = k * Tc``). Every satellite runs one ac
 * **masked** image action (a padded slot): legal but useless; it ends, unpaid, after one control
   period, with the satellite's pointing unchanged, and is logged.
 
+**Knowledge** (``EnvConfig.knowledge``): ``"scan"`` (the paper) as above; ``"oracle"``, a clairvoyant
+reference: every target joins every satellite's known set K_s at its appearance time (no scanning
+needed; scans reveal nothing new). The known sets are brought up to date at every processed
+instant (one slice assignment); a satellite's upcoming list takes the targets that appeared since
+it last observed when it next observes (the list is only read then), minus those it has imaged or
+heard imaged. First-reveal times are the appearance times (no scanner: ``first_scanner`` is -1).
+
 ``run()`` advances until at least one action ends (or the episode is over) and returns; only the
 satellites whose action ended must decide. Within one instant, events are processed in this order:
 images (with the reward ledger: same-instant first images split), scan recording, scan
@@ -131,18 +138,19 @@ class TipCueSimulation:
         self.first_reveal_s = np.full(n_t, np.inf)
         self.first_scanner = np.full(n_t, -1, dtype=np.intp)
         self.first_imager = np.full(n_t, -1, dtype=np.intp)
+        # Oracle knowledge: targets [:_n_revealed] are in every K_s; [:_n_listed[s]] were offered
+        # to satellite s's upcoming list.
+        self._oracle = cfg.knowledge == "oracle"
+        self._n_revealed = 0
+        self._n_listed = np.zeros(n, dtype=np.intp)
+        if self._oracle:
+            self._oracle_reveal()
 
     @property
     def t_s(self) -> float:
         return self.k * self.control_period_s
 
     # ------------------------------------------------------------------ observations
-    def upcoming_rows(self, sat: int) -> np.ndarray:
-        rows = self.upcoming.first(sat, self.t_s, self.n_obs)
-        out = np.full(self.n_obs, -1, dtype=np.intp)
-        out[: rows.size] = rows
-        return out
-
     def observe(self, sats: np.ndarray):
         """Observations [M, 12 + 7N] and action masks [M, N + 1] of satellites ``sats`` [M] now.
 
@@ -150,7 +158,11 @@ class TipCueSimulation:
         """
         t = self.t_s
         rows = np.full((sats.size, self.n_obs), -1, dtype=np.intp)
+        if self._oracle:
+            self._oracle_reveal()
         for i, s in enumerate(sats.tolist()):
+            if self._oracle:
+                self._oracle_list(s)
             held = self.upcoming.first(s, t, self.n_obs)
             rows[i, : held.size] = held
         self._obs_rows[sats] = rows
@@ -269,6 +281,8 @@ class TipCueSimulation:
         k, t = self.k, self.t_s
         kn = self.knowledge
         kind = self.kind
+        if self._oracle:
+            self._oracle_reveal()
         is_img = kind == IMAGE
         is_scan = kind == SCAN
         # Images.
@@ -353,3 +367,21 @@ class TipCueSimulation:
         self.first_scanner[first] = s
         self.log.scan(t_start, t, s, int(ks.size), int(revealed.size), int(new.size))
         self._scan_instants[s] = []
+
+    # ------------------------------------------------------------------ oracle knowledge
+    def _oracle_reveal(self) -> None:
+        """Oracle mode: the targets that appeared by now join every satellite's K_s."""
+        n_now = int(self.targets.n_appeared_by(self.t_s))
+        if n_now > self._n_revealed:
+            new = slice(self._n_revealed, n_now)
+            self.knowledge.known[:, new] = True
+            self.first_reveal_s[new] = self.targets.appear_time_s[new]
+            self._n_revealed = n_now
+
+    def _oracle_list(self, s: int) -> None:
+        """Oracle mode: targets revealed since ``s`` last observed enter its upcoming list."""
+        lo, hi = int(self._n_listed[s]), self._n_revealed
+        if hi > lo:
+            new = np.arange(lo, hi, dtype=np.intp)
+            self.upcoming.add(s, new[~self.knowledge.imaged[s, lo:hi]], self.t_s)
+            self._n_listed[s] = hi

@@ -1,0 +1,132 @@
+"""``tipcue bench``: arguments and the command (tipcue/cli.py holds only the subparser hook)."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import shlex
+import sys
+import time
+from pathlib import Path
+
+from .grid import COMMS, CONSTELLATIONS, Grid, paper_grid, quick_grid
+
+DESCRIPTION = """\
+Benchmark policies over a grid of episodes: policy x constellation (ring|string) x S x rate x comm
+(free|none) x seed, episodes in parallel over processes, with a progress bar. Results are appended to
+OUT/results.csv (one row per episode) and OUT/details/: a rerun skips finished episodes (resumable),
+and an episode's metrics are identical when rerun with its seed. Then the paper's Table 2 and Figures
+3-9 analogues are written (PNG + Markdown/CSV) and its claims are checked and printed.
+
+Grids: the default is the paper's (4 baselines x ring|string x S in 1,2,3,6,12,24,36 x rate in
+100,250,500,1000 x free|none x seeds 0,1,2, 15-orbit episodes: 1344 episodes, many hours on 2 cores);
+--quick is S in 1,2,6,12 x rate in 250,1000 x one seed (0), 3-orbit episodes, plus one 15-orbit
+Ring-6 @ 1000/h episode of the --focus policy for Figures 8 and 9 (129 episodes, a few minutes on 2
+cores). Any axis option below replaces that axis of the chosen grid."""
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {value}")
+    return value
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("grid")
+    g.add_argument("--quick", action="store_true", help="the quick grid (a few minutes on 2 cores)")
+    g.add_argument("--policies", nargs="+", metavar="P",
+                   help="policies: random greedy greedy-priority scan-when-few oracle scan, or checkpoint:PATH "
+                        "(default: random greedy scan-when-few oracle)")
+    g.add_argument("--constellations", nargs="+", choices=CONSTELLATIONS, metavar="C", help="ring and/or string")
+    g.add_argument("--sats", nargs="+", type=_positive_int, metavar="S", help="satellite counts")
+    g.add_argument("--rates", nargs="+", type=float, metavar="R", help="target rates [per hour]")
+    g.add_argument("--comms", nargs="+", choices=COMMS, metavar="M", help="free and/or none")
+    g.add_argument("--seeds", type=_positive_int, metavar="N", help="seeds 0 .. N-1")
+    g.add_argument("--orbits", type=float, metavar="X", help="episode length in orbits")
+    g.add_argument("--no-focus", action="store_true",
+                   help="without the 15-orbit Ring-6 @ 1000/h episodes added for Figures 8 and 9")
+    g.add_argument("--list", action="store_true", help="print the grid and how much of it is done, run nothing")
+    r = p.add_argument_group("running")
+    r.add_argument("--out", metavar="DIR", help="results directory (default out/bench-quick or out/bench-paper; out/ is git-ignored)")
+    r.add_argument("--jobs", type=_positive_int, default=None, help="worker processes (default: CPU count)")
+    r.add_argument("--no-progress", action="store_true", help="no progress bar")
+    o = p.add_argument_group("report")
+    o.add_argument("--reference", default="greedy", help="Table 2's reference policy (default greedy)")
+    o.add_argument("--focus", default="greedy",
+                   help="the policy of Figures 4-9 (and of the quick grid's 15-orbit episode; default greedy)")
+    o.add_argument("--figures", metavar="DIR", help="where the figures go (default OUT/figures)")
+    o.add_argument("--docs", metavar="PATH", help="also write a results page (Markdown) there, e.g. docs/results.md")
+    o.add_argument("--no-report", action="store_true", help="run the grid only")
+    o.add_argument("--report-only", action="store_true", help="make the report from OUT without running anything")
+
+
+def grid_from_args(args) -> Grid:
+    base = quick_grid() if args.quick else paper_grid()
+    over = {}
+    if args.policies:
+        over["policies"] = tuple(args.policies)
+    if args.constellations:
+        over["constellations"] = tuple(args.constellations)
+    if args.sats:
+        over["sats"] = tuple(args.sats)
+    if args.rates:
+        over["rates"] = tuple(args.rates)
+    if args.comms:
+        over["comms"] = tuple(args.comms)
+    if args.seeds:
+        over["seeds"] = tuple(range(args.seeds))
+    if args.orbits is not None:
+        over["episode_orbits"] = args.orbits
+    focus = ()
+    if not args.no_focus and base.focus:  # the Figure 8/9 episodes, of the report's focus policy
+        seeds = over.get("seeds", (0,))
+        focus = tuple(dataclasses.replace(f, policies=(args.focus,), seeds=seeds) for f in base.focus)
+    if over or focus != base.focus:
+        return dataclasses.replace(base, focus=focus, name=base.name + ("" if not over else " (modified)"), **over)
+    return base
+
+
+def run(args) -> int:
+    from .runner import ResultsTable, run_grid
+
+    grid = grid_from_args(args)
+    out = Path(args.out) if args.out else Path("out") / ("bench-quick" if args.quick else "bench-paper")
+    if args.list:
+        done = ResultsTable(out).finished() if (out / "results.csv").exists() else set()
+        cells = grid.cells()
+        print(grid.describe())
+        print(f"{sum(c.cell_id in done for c in cells)}/{len(cells)} done in {out}")
+        return 0
+    t0 = time.perf_counter()
+    summary = None
+    if not args.report_only:
+        print(grid.describe())
+        summary = run_grid(grid, out, jobs=args.jobs, progress=not args.no_progress)
+        print(summary)
+    if args.no_report:
+        return 0
+    from .report import build_report, write_markdown
+
+    report = build_report(out, figures_dir=args.figures, focus=args.focus, reference=args.reference)
+    elapsed = time.perf_counter() - t0
+    print(f"\nTable 2 analogue (total reward relative to {args.reference} [%], with comm):")
+    print(report.tables.get("table2", "n/a"))
+    print("\nClaims:")
+    print(report.claims_text)
+    print(f"\nfigures: {', '.join(str(p) for p in report.figures.values())}")
+    if args.docs:
+        cmd = "tipcue bench " + " ".join(shlex.quote(a) for a in sys.argv[2:]) if sys.argv[1:2] == ["bench"] else \
+            "tipcue bench ..."
+        ran = summary.ran if summary else 0
+        runtime = elapsed if (summary and summary.skipped == 0) else None
+        provenance = "" if runtime is not None else (
+            f"(Made from results partly or wholly computed earlier: {ran} of {len(report.rows)} episodes ran in "
+            f"the invocation that wrote this page, which took {elapsed:.0f} s.)")
+        path = write_markdown(report, args.docs, cmd, runtime, grid.describe(), provenance)
+        print(f"wrote {path}")
+    print(f"bench: {elapsed:.1f} s")
+    return 0
