@@ -1,13 +1,27 @@
 # Two commands do everything on a fresh machine: `make demo` (the main job) and `make test`.
-# Both create the virtual environment on first use: the CPU build of torch first (pip finds the
+# Both install what they need on first use: the Debian packages of headless offscreen rendering
+# (EGL and OSMesa), then a virtual environment with the CPU build of torch first (pip finds the
 # local 2.13.0 wheel; asking for any other torch would pull a multi-GB CUDA build), then tipcue.
 
 PYTHON ?= python3
 VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.tipcue-installed
+SYSTEM_PACKAGES := libegl1 libopengl0 libgl1-mesa-dri libosmesa6
 
-.PHONY: setup demo test bench clean
+.PHONY: setup system-packages demo test bench clean
+
+system-packages:
+	@if command -v dpkg >/dev/null 2>&1; then \
+	  missing=$$(for p in $(SYSTEM_PACKAGES); do dpkg -s $$p >/dev/null 2>&1 || echo $$p; done); \
+	  if [ -n "$$missing" ]; then \
+	    echo "Installing Debian packages for headless rendering:" $$missing; \
+	    SUDO=; [ "$$(id -u)" = 0 ] || SUDO=sudo; \
+	    $$SUDO apt-get update -qq && $$SUDO apt-get install -y -qq --no-install-recommends $$missing; \
+	  fi; \
+	else \
+	  echo "warning: not a Debian system; rendering needs EGL or OSMesa ($(SYSTEM_PACKAGES) on Debian)"; \
+	fi
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -15,16 +29,20 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet -e ".[test,render]"
 	touch $(STAMP)
 
-setup: $(STAMP)
+setup: system-packages $(STAMP)
 
-demo: $(STAMP)
+demo: setup
 	$(VENV)/bin/tipcue demo
 
-test: $(STAMP)
+test: setup
 	$(PY) -m pytest -q
 
-bench: $(STAMP)
+bench: setup
 	$(PY) bench/orbit_ephemeris.py
+	$(PY) bench/attitude_throughput.py
+	$(PY) bench/access_windows.py
+	$(PY) bench/env_throughput.py
+	$(PY) bench/render_fps.py
 
 clean:
 	rm -rf $(VENV) build dist .pytest_cache

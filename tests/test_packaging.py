@@ -64,11 +64,14 @@ def test_console_script_version_and_help():
     assert bad.returncode == 2 and "integer >= 1" in bad.stderr
 
 
-def test_demo_ground_track_facts_agree_with_physics():
+def test_demo_ground_track_facts_agree_with_physics(tmp_path):
+    picture = tmp_path / "constellation.png"
     out = subprocess.run(
-        [TIPCUE, "demo", "--constellation", "string", "--sats", "3", "--orbits", "4", "--json", "--episode-orbits", "0.2"],
+        [TIPCUE, "demo", "--constellation", "string", "--sats", "3", "--orbits", "4", "--json", "--episode-orbits", "0.2",
+         "--picture", str(picture)],
         capture_output=True, text=True, check=True,
     )
+    assert picture.stat().st_size > 10_000 and picture.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     doc = json.loads(out.stdout)
     facts = doc["ground_track"]
     assert facts["n_satellites"] == 3

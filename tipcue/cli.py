@@ -32,7 +32,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     from .demo import run_demo
 
     run_demo(args.constellation, args.sats, args.orbits, as_json=args.json, episode_orbits=args.episode_orbits,
-             rate_per_hour=args.rate)
+             rate_per_hour=args.rate, picture=None if args.no_picture else args.picture)
     return 0
 
 
@@ -51,6 +51,51 @@ def _cmd_rollout(args: argparse.Namespace) -> int:
     )
     rollout(config, args.policy, args.seed, progress=not args.no_progress, log_json=args.log_json,
             log_csv=args.log_csv, as_json=args.json)
+    return 0
+
+
+def _cmd_render(args: argparse.Namespace) -> int:
+    import json
+
+    from .render import GLBackendError
+
+    figure_config = None
+    if args.what in ("all", "figure"):
+        from .env import EnvConfig
+
+        figure_config = EnvConfig(
+            constellation=args.constellation, n_satellites=args.sats, target_rate_per_hour=args.rate, seed=args.seed
+        )
+    from .render.commands import render_outputs
+
+    try:
+        report = render_outputs(
+            args.out, what=args.what, video_format=args.format, width=args.width, height=args.height, fps=args.fps,
+            camera=args.camera, hud=not args.no_hud, slew_start_s=args.slew_start_s, target_lead_s=args.target_lead_s,
+            cross_track_km=args.cross_track_km, figure_config=figure_config, figure_policy=args.policy,
+            figure_orbits=args.orbits, seed=args.seed,
+        )  # fmt: skip
+    except GLBackendError as exc:
+        print(f"tipcue render: error: {exc}", file=sys.stderr)
+        return 3
+    if args.json:
+        print(json.dumps(report))
+        return 0
+    if "slew" in report:
+        r = report["slew"]
+        print(
+            f"slew: {r['initial_off_nadir_deg']} deg off nadir, image at {r['slew_to_image_s']:.0f} s "
+            f"(error {r['error_at_image_deg']} deg, elevation {r['elevation_at_image_deg']} deg); "
+            f"{r['frames']} frames in {r['render_s']} s ({r['frames_per_s']} frames/s, {r['gl_backend']})"
+        )
+    if "figure" in report:
+        r = report["figure"]
+        print(
+            f"figure: t = {r['t_s']:.0f} s of {r['policy']}, {r['images']} images, "
+            f"{r['known_targets']} targets known"
+        )
+    for path in report["files"]:
+        print(f"wrote {path}")
     return 0
 
 
@@ -82,6 +127,9 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--episode-orbits", type=float, default=2.0,
                       help="length of the demo episode in orbits (default 2; 0 skips the episode)")
     demo.add_argument("--rate", type=_positive_float, default=1000.0, help="targets per hour in the demo episode")
+    demo.add_argument("--picture", default="renders/constellation.png",
+                      help="where to draw the constellation at the end of the greedy episode (PNG)")
+    demo.add_argument("--no-picture", action="store_true", help="draw no picture")
     demo.add_argument("--json", action="store_true", help="print the facts as one JSON line")
     demo.set_defaults(func=_cmd_demo)
 
@@ -105,6 +153,42 @@ def build_parser() -> argparse.ArgumentParser:
     ro.add_argument("--json", action="store_true", help="print the metrics as one JSON line")
     ro.add_argument("--no-progress", action="store_true", help="no progress bar")
     ro.set_defaults(func=_cmd_rollout)
+
+    rd = sub.add_parser(
+        "render",
+        help="render a satellite slewing from nadir to a target and imaging it (PNG + MP4/GIF), "
+        "and a picture of the constellation (PNG)",
+        description="Offscreen rendering, headless (EGL, else OSMesa): a movie of one satellite slewing "
+        "from nadir to a ground target and taking the image (chase view with the imager's view inset), "
+        "its image frame as a PNG, and a Figure-1-style map of a constellation after an episode's first "
+        "orbit(s): ground tracks, targets unknown / known / imaged, satellites scanning or imaging.",
+    )
+    rd.add_argument("--out", default="renders", help="output directory (default renders/)")
+    rd.add_argument("--what", choices=["all", "slew", "figure"], default="all",
+                    help="slew movie, constellation figure, or both (default all)")
+    rd.add_argument("--format", choices=["mp4", "gif", "none"], default="mp4", help="movie format (default mp4)")
+    rd.add_argument("--width", type=_positive_int, default=640, help="frame width [px] (default 640)")
+    rd.add_argument("--height", type=_positive_int, default=480, help="frame height [px] (default 480)")
+    rd.add_argument("--fps", type=_positive_float, default=15.0,
+                    help="movie frames per second; one frame per simulated second (default 15)")
+    rd.add_argument("--camera", choices=["both", "chase", "boresight"], default="both",
+                    help="chase view with the imager inset, or one of them (default both)")
+    rd.add_argument("--no-hud", action="store_true", help="no text overlay on the movie")
+    rd.add_argument("--slew-start-s", type=_positive_float, default=400.0,
+                    help="when the slew starts, seconds after the epoch (default 400: over NW Africa, daylight)")
+    rd.add_argument("--target-lead-s", type=_positive_float, default=110.0,
+                    help="the target is where the satellite will be this much later (default 110)")
+    rd.add_argument("--cross-track-km", type=float, default=180.0,
+                    help="... moved this far across the track (default 180)")
+    rd.add_argument("--constellation", choices=["ring", "string"], default="ring",
+                    help="figure: geometry (default ring)")
+    rd.add_argument("--sats", type=_positive_int, default=6, help="figure: satellites (default 6)")
+    rd.add_argument("--rate", type=_positive_float, default=1000.0, help="figure: targets per hour (default 1000)")
+    rd.add_argument("--policy", default="greedy", help="figure: policy played before the picture (default greedy)")
+    rd.add_argument("--orbits", type=_positive_float, default=1.0, help="figure: orbits played (default 1)")
+    rd.add_argument("--seed", type=int, default=0, help="figure: episode seed (default 0)")
+    rd.add_argument("--json", action="store_true", help="print what was written as one JSON line")
+    rd.set_defaults(func=_cmd_render)
 
     from .benchmark.command import DESCRIPTION as _BENCH_DESCRIPTION, add_arguments as _bench_arguments
 

@@ -96,8 +96,12 @@ def print_facts(facts: dict) -> None:
         )
 
 
-def demo_episode(constellation: str, n_satellites: int, n_orbits: float, rate_per_hour: float, seed: int = 0) -> dict:
-    """A short episode of the greedy and the random policy on the same seed; their metrics."""
+def demo_episode(constellation: str, n_satellites: int, n_orbits: float, rate_per_hour: float, seed: int = 0,
+                 picture: str | None = None) -> dict:
+    """A short episode of the greedy and the random policy on the same seed; their metrics.
+
+    With ``picture``, the constellation at the end of the greedy episode is drawn there (PNG).
+    """
     from .env import EnvConfig, TipCueParallelEnv
     from .policies import make_policy
     from .rollout import run_episode
@@ -105,14 +109,22 @@ def demo_episode(constellation: str, n_satellites: int, n_orbits: float, rate_pe
     config = EnvConfig(constellation=constellation, n_satellites=n_satellites, target_rate_per_hour=rate_per_hour,
                        episode_orbits=n_orbits, seed=seed)
     env = TipCueParallelEnv(config)
-    return {name: run_episode(env, make_policy(name, config.n_obs_targets, seed=seed), seed=seed)
-            for name in ("greedy", "random")}
+    out = {"greedy": run_episode(env, make_policy("greedy", config.n_obs_targets, seed=seed), seed=seed)}
+    if picture:
+        from .render import save_constellation_figure
+
+        out["greedy"]["picture"] = str(save_constellation_figure(env, picture))
+    out["random"] = run_episode(env, make_policy("random", config.n_obs_targets, seed=seed), seed=seed)
+    return out
 
 
 def run_demo(constellation: str = "ring", n_satellites: int = 6, n_orbits: float = 3.0, as_json: bool = False,
-             episode_orbits: float = 2.0, rate_per_hour: float = 1000.0) -> dict:
+             episode_orbits: float = 2.0, rate_per_hour: float = 1000.0, picture: str | None = None) -> dict:
     facts = ground_track_facts(build_constellation(constellation, n_satellites), n_orbits)
-    episodes = demo_episode(constellation, n_satellites, episode_orbits, rate_per_hour) if episode_orbits > 0 else {}
+    episodes = (
+        demo_episode(constellation, n_satellites, episode_orbits, rate_per_hour, picture=picture)
+        if episode_orbits > 0 else {}
+    )
     if as_json:
         print(json.dumps({"ground_track": facts, "episodes": episodes}))
         return facts
@@ -124,4 +136,6 @@ def run_demo(constellation: str = "ring", n_satellites: int = 6, n_orbits: float
             print(f"\nDemo episode: {constellation}-{n_satellites}, {episode_orbits:g} orbits, "
                   f"{rate_per_hour:g} targets/h, free communication, policy {name} (seed 0)")
             print(format_summary(metrics))
+            if "picture" in metrics:
+                print(f"{'picture':>28}: {metrics['picture']} (the constellation at the end of the episode)")
     return facts

@@ -20,7 +20,7 @@ class TipCueGymEnv(gymnasium.Env):
     the new observation. Observations are the flat 12 + 7N floats of the parallel env.
     """
 
-    metadata = {"render_modes": []}
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 15}
 
     def __init__(self, config: EnvConfig | None = None, *, learner: int = 0, peer_policy=None, **overrides):
         self.parallel = TipCueParallelEnv(config, **overrides)
@@ -32,6 +32,7 @@ class TipCueGymEnv(gymnasium.Env):
         if peer_policy is not None and not callable(peer_policy):
             raise ValueError(f"peer_policy must be callable as policy(obs, info) -> actions, got {peer_policy!r}")
         self.learner = int(learner)
+        self.render_mode = self.parallel.render_mode
         self.peer_policy = peer_policy
         self._agent = agent_name(self.learner)
         cfg = self.parallel.config
@@ -61,6 +62,14 @@ class TipCueGymEnv(gymnasium.Env):
             reward += more
         obs_l, info_l = self._learner_view()
         return obs_l, reward, False, done, info_l
+
+    def render(self):
+        """The parallel env's frame (``render_mode="rgb_array"``), centred on the learner by default."""
+        self.parallel.render_options.setdefault("sat", self.learner)
+        return self.parallel.render()
+
+    def close(self):
+        self.parallel.close()
 
     def action_masks(self) -> np.ndarray:
         """Boolean mask of the learner's legal-and-useful actions (maskable-PPO convention)."""

@@ -33,7 +33,7 @@ class TipCueParallelEnv(ParallelEnv):
     it does not act on. ``EnvConfig(observe_all=True)`` refreshes every agent at every step instead.
     """
 
-    metadata = {"name": "tipcue_v0", "render_modes": [], "is_parallelizable": True}
+    metadata = {"name": "tipcue_v0", "render_modes": ["rgb_array"], "render_fps": 15, "is_parallelizable": True}
 
     def __init__(self, config: EnvConfig | None = None, **overrides):
         if config is None:
@@ -44,6 +44,10 @@ class TipCueParallelEnv(ParallelEnv):
             raise ValueError(f"config must be a tipcue.EnvConfig, got {type(config).__name__}")
         self.config = config
         self.render_mode = config.render_mode
+        # Rendering: what render() draws (see tipcue.render.env_view.DEFAULT_OPTIONS); the renderer
+        # (OpenGL context, render model, textures) is made on the first render() call, never before.
+        self.render_options: dict = {}
+        self._renderer = None
         self.sim = TipCueSimulation(config)
         n = self.sim.n_satellites
         self.possible_agents = [agent_name(i) for i in range(n)]
@@ -127,11 +131,28 @@ class TipCueParallelEnv(ParallelEnv):
         return obs, rew, term, trunc, infos
 
     def render(self):
-        gymnasium.logger.warn("tipcue: render() called without a render_mode; nothing is rendered")
-        return None
+        """With ``render_mode="rgb_array"``: a ``uint8 [height, width, 3]`` frame of the episode now
+        (MuJoCo's offscreen renderer; ``self.render_options``: ``camera`` "chase" | "boresight" |
+        "both", ``sat``, ``width``, ``height``, ``markers``). Without a render mode: warns, returns None.
+
+        The renderer lives in :mod:`tipcue.render`, a layer above this one: it is imported and built
+        here on the first call only, so an environment that never renders never loads it.
+        """
+        if self.render_mode is None:
+            gymnasium.logger.warn(
+                "tipcue: render() called without a render_mode; make the env with render_mode='rgb_array'"
+            )
+            return None
+        if self._renderer is None:
+            import importlib
+
+            self._renderer = importlib.import_module("tipcue.render.env_view").EnvRenderer(self)
+        return self._renderer.render()
 
     def close(self):
-        pass
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
 
     # ------------------------------------------------------------------ helpers
     def _observations(self):
