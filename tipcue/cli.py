@@ -146,7 +146,9 @@ def build_parser() -> argparse.ArgumentParser:
     ro.add_argument("--comm", choices=["free", "none", "range"], default="free", help="communication (default free)")
     ro.add_argument("--comm-range-km", type=_positive_float, default=None, help="range for --comm range")
     ro.add_argument("--orbits", type=_positive_float, default=15.0, help="episode length in orbits (default 15)")
-    ro.add_argument("--policy", default="random", help="random | greedy | scan (default random)")
+    ro.add_argument("--policy", default="random",
+                    help="random | greedy | greedy-priority | scan-when-few | scan | oracle | checkpoint:PATH "
+                    "(a trained policy from train/ppo.py) (default random)")
     ro.add_argument("--seed", type=int, default=0, help="episode seed (default 0)")
     ro.add_argument("--log-json", metavar="PATH", help="save the event log as one JSON file")
     ro.add_argument("--log-csv", metavar="DIR", help="save the event log as CSV files in DIR")

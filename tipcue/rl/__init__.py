@@ -1,0 +1,54 @@
+"""TorchRL glue for tipcue: async env adapter, decision sequences, semi-MDP GAE, policy nets, PPO.
+
+Layering: this package sits above the env (``tipcue.parallel_env`` is imported lazily, inside
+:func:`tipcue.rl.envs.make_parallel_env`), and nothing below it imports it.
+
+Modules
+-------
+``adapter``     :class:`AsyncMultiAgentEnv` -- TorchRL ``EnvBase`` of any env following the contract
+``sequences``   :class:`DecisionSequencer` -- per-step rollouts -> per-agent decisions, carry-over
+``gae``         :func:`semi_mdp_gae` -- ``gamma ** dt`` GAE (optionally the reward discounted too)
+``models``      :class:`ActorCritic`, :class:`DecidingActor`, :class:`MaskedCategorical`
+``toy``         :class:`ToyAsyncEnv` -- small async env with a known optimum (tests, smoke checks)
+``envs``        :class:`EnvFactory` -- picklable env constructors for (multi-process / Ray) collectors
+``config``      :class:`PPOConfig`, ``PRESETS`` (ring6, ring12, string3, string6, smoke, toy)
+``ppo``         :class:`PPOTrainer` -- the training loop, checkpoints, resume, logs
+``checkpoint``  atomic checkpoints, :func:`load_policy` for rollouts
+``evaluate``    PettingZoo-loop evaluation of policies
+``plotting``    learning-curve PNG from the CSV logs
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+_EXPORTS = {
+    "AsyncMultiAgentEnv": "adapter",
+    "DecisionSequencer": "sequences",
+    "semi_mdp_gae": "gae",
+    "ActorCritic": "models",
+    "DecidingActor": "models",
+    "MaskedCategorical": "models",
+    "ToyAsyncEnv": "toy",
+    "ToyConfig": "toy",
+    "EnvFactory": "envs",
+    "PPOConfig": "config",
+    "PRESETS": "config",
+    "make_config": "config",
+    "PPOTrainer": "ppo",
+    "load_policy": "checkpoint",
+    "save_checkpoint": "checkpoint",
+    "load_checkpoint": "checkpoint",
+    "run_episodes": "evaluate",
+    "plot_learning_curve": "plotting",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str) -> Any:  # lazy: importing tipcue.rl does not import torch
+    mod = _EXPORTS.get(name)
+    if mod is None:
+        raise AttributeError(f"module 'tipcue.rl' has no attribute {name!r}")
+    return getattr(importlib.import_module(f"{__name__}.{mod}"), name)

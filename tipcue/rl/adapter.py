@@ -1,0 +1,219 @@
+"""TorchRL ``EnvBase`` adapter of an asynchronous PettingZoo ``ParallelEnv`` (tipcue's contract).
+
+Why not ``torchrl.envs.PettingZooWrapper``: it sends actions for every agent, drops the rewards
+of agents that have no observation and resets on a missing agent; an asynchronous semi-MDP needs
+the opposite. This adapter keeps one fixed slot per agent (``possible_agents`` order) and
+exposes, for every step, under the group key (``"agents"`` by default):
+
+====================  ==============  ========  ===============================================
+key                   shape           dtype     meaning
+====================  ==============  ========  ===============================================
+``observation``       ``[S, D]``      float32   each agent's own observation
+``action_mask``       ``[S, A]``      bool      legal actions (the last one, scan, always on)
+``mask``              ``[S]``         bool      the agent must decide now (``needs_action``)
+``dt``                ``[S, 1]``      float64   simulated s since the agent's last decision
+``t``                 ``[S, 1]``      float64   env clock (s)
+``action``            ``[S]``         int64     input; only deciding agents' entries are used
+``reward``            ``[S, 1]``      float64   (in ``next``) reward received during the step
+====================  ==============  ========  ===============================================
+
+plus root-level ``done`` / ``terminated`` / ``truncated`` ``[1]``. The contract ends an episode
+for every agent at the same step, so done flags live at the root (TorchRL then resets the whole
+env); an env that ends agents at different steps is rejected with a clear error.
+
+Rewards and ``dt`` are float64 on purpose: the env clock reaches ~9e4 s, where float32 resolves
+only ~0.01 s, and reward sums over a decision must be exact.
+
+The adapter only translates; turning the resulting per-step rollout into per-agent decisions is
+:mod:`tipcue.rl.sequences`.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Callable
+
+import numpy as np
+import torch
+from tensordict import TensorDict, TensorDictBase
+from torchrl.data import Binary, Categorical, Composite, Unbounded
+from torchrl.envs import EnvBase
+
+__all__ = ["AsyncMultiAgentEnv", "GROUP"]
+
+GROUP = "agents"
+
+
+class AsyncMultiAgentEnv(EnvBase):
+    """Wrap an asynchronous ParallelEnv following tipcue's contract as a TorchRL env.
+
+    Args:
+        env: the PettingZoo ``ParallelEnv`` (or a zero-argument callable returning one).
+        group: name of the agent group key in the TensorDicts.
+        device: torch device of the produced tensors.
+    """
+
+    def __init__(
+        self,
+        env: Any | Callable[[], Any],
+        *,
+        group: str = GROUP,
+        device: str | torch.device = "cpu",
+    ) -> None:
+        if callable(env) and not hasattr(env, "possible_agents"):
+            env = env()
+        self._env = env
+        self.group = group
+        self.agent_names = list(env.possible_agents)
+        S = len(self.agent_names)
+        space = env.observation_space(self.agent_names[0])
+        D = int(space["observation"].shape[0])
+        A = int(space["action_mask"].shape[0])
+        n_act = int(env.action_space(self.agent_names[0]).n)
+        if n_act != A:
+            raise ValueError(f"action_space.n={n_act} differs from the action_mask length {A}")
+        self.n_agents, self.obs_dim, self.n_actions = S, D, A
+        super().__init__(device=device, batch_size=torch.Size([]))
+        g = group
+        self.observation_spec = Composite(
+            {
+                g: Composite(
+                    observation=Unbounded(shape=(S, D), dtype=torch.float32, device=device),
+                    action_mask=Binary(n=A, shape=(S, A), dtype=torch.bool, device=device),
+                    mask=Binary(n=S, shape=(S,), dtype=torch.bool, device=device),
+                    dt=Unbounded(shape=(S, 1), dtype=torch.float64, device=device),
+                    t=Unbounded(shape=(S, 1), dtype=torch.float64, device=device),
+                    shape=(S,),
+                    device=device,
+                )
+            },
+            device=device,
+        )
+        self.action_spec = Composite(
+            {
+                g: Composite(
+                    action=Categorical(n=A, shape=(S,), dtype=torch.int64, device=device),
+                    shape=(S,),
+                    device=device,
+                )
+            },
+            device=device,
+        )
+        self.reward_spec = Composite(
+            {
+                g: Composite(
+                    reward=Unbounded(shape=(S, 1), dtype=torch.float64, device=device),
+                    shape=(S,),
+                    device=device,
+                )
+            },
+            device=device,
+        )
+        self.done_spec = Composite(
+            done=Categorical(n=2, shape=(1,), dtype=torch.bool, device=device),
+            terminated=Categorical(n=2, shape=(1,), dtype=torch.bool, device=device),
+            truncated=Categorical(n=2, shape=(1,), dtype=torch.bool, device=device),
+            device=device,
+        )
+        self._seed: int | None = None
+        self._deciding = np.ones(S, bool)
+        # preallocated numpy buffers (the per-step path is a handful of vector copies)
+        self._obs = np.zeros((S, D), np.float32)
+        self._amask = np.zeros((S, A), bool)
+        self._dt = np.zeros((S, 1), np.float64)
+        self._t = np.zeros((S, 1), np.float64)
+        self._rew = np.zeros((S, 1), np.float64)
+
+    @property
+    def base_env(self) -> Any:
+        """The wrapped PettingZoo env."""
+        return self._env
+
+    # -- EnvBase hooks -------------------------------------------------------------------
+    def _set_seed(self, seed: int | None) -> None:
+        self._seed = seed  # used by the next reset (PettingZoo seeds at reset)
+
+    def _reset(self, tensordict: TensorDictBase | None = None, **kwargs: Any) -> TensorDictBase:
+        obs, infos = self._env.reset(seed=self._seed)
+        self._seed = None
+        td = self._pack(obs, infos)
+        false = torch.zeros(1, dtype=torch.bool, device=self.device)
+        td.set("done", false)
+        td.set("terminated", false.clone())
+        td.set("truncated", false.clone())
+        return td
+
+    def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
+        action = tensordict.get((self.group, "action"))
+        act = action.detach().cpu().numpy().reshape(self.n_agents)
+        names = self.agent_names
+        actions = {names[i]: int(act[i]) for i in np.flatnonzero(self._deciding)}
+        obs, rewards, terms, truncs, infos = self._env.step(actions)
+        td = self._pack(obs, infos)
+        rew = self._rew
+        rew.fill(0.0)
+        for i, a in enumerate(names):
+            r = rewards.get(a)
+            if r is not None:
+                rew[i, 0] = r
+        td.set((self.group, "reward"), torch.from_numpy(rew.copy()).to(self.device))
+        term_flags = [bool(terms.get(a, False)) for a in names]
+        trunc_flags = [bool(truncs.get(a, False)) for a in names]
+        ended = [t or u for t, u in zip(term_flags, trunc_flags)]
+        if any(ended) and not all(ended):
+            raise ValueError(
+                "tipcue.rl needs every agent to end its episode at the same step (tipcue's env "
+                f"contract); got terminations={terms} truncations={truncs}"
+            )
+        terminated = any(term_flags)
+        truncated = any(trunc_flags) and not terminated
+        dev = self.device
+        td.set("terminated", torch.tensor([terminated], dtype=torch.bool, device=dev))
+        td.set("truncated", torch.tensor([truncated], dtype=torch.bool, device=dev))
+        td.set("done", torch.tensor([terminated or truncated], dtype=torch.bool, device=dev))
+        return td
+
+    # -- helpers --------------------------------------------------------------------------
+    def _pack(self, obs: dict, infos: dict) -> TensorDictBase:
+        S = self.n_agents
+        o, m, dt, t = self._obs, self._amask, self._dt, self._t
+        deciding = np.zeros(S, bool)
+        for i, a in enumerate(self.agent_names):
+            ob = obs.get(a)
+            info = infos.get(a, {})
+            if ob is None:  # not live: keep a zero row that never decides
+                o[i] = 0.0
+                m[i] = False
+                m[i, -1] = True
+                dt[i, 0] = 0.0
+                continue
+            o[i] = ob["observation"]
+            m[i] = ob["action_mask"]
+            deciding[i] = bool(info.get("needs_action", False))
+            dt[i, 0] = float(info.get("dt", 0.0))
+            t[i, 0] = float(info.get("t", 0.0))
+        self._deciding = deciding
+        dev = self.device
+        td = TensorDict(
+            {
+                self.group: TensorDict(
+                    {
+                        "observation": torch.from_numpy(o.copy()).to(dev),
+                        "action_mask": torch.from_numpy(m.copy()).to(dev),
+                        "mask": torch.from_numpy(deciding).to(dev),
+                        "dt": torch.from_numpy(dt.copy()).to(dev),
+                        "t": torch.from_numpy(t.copy()).to(dev),
+                    },
+                    batch_size=(S,),
+                    device=dev,
+                )
+            },
+            batch_size=(),
+            device=dev,
+        )
+        return td
+
+    def close(self, *, raise_if_closed: bool = True) -> None:  # noqa: D401
+        try:
+            self._env.close()
+        finally:
+            super().close(raise_if_closed=raise_if_closed)

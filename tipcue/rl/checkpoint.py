@@ -1,0 +1,179 @@
+"""Atomic checkpoints and loading a trained policy.
+
+A checkpoint is one ``torch.save`` file holding only tensors, numbers, strings, lists and dicts
+(it loads with ``torch.load(weights_only=True)``). It is written to a temporary file in the same
+folder, flushed and fsync'ed, then ``os.replace``'d over the target: a reader (or a resumed run)
+sees either the previous checkpoint or the new one, never a half-written file.
+
+What the trainer stores (see :mod:`tipcue.rl.ppo`): format version, config, counters, model and
+optimizer state, RNG states (torch global, the trainer's shuffling generator, Python, numpy),
+the decision sequencer's carried-over decisions, the episode tracker, and, for a checkpoint
+taken between collecting and training on a batch, that batch's decision table.
+
+:func:`load_policy` gives a callable for PettingZoo loops (``actions = policy(obs, infos)``),
+which is what ``tipcue rollout --policy checkpoint:PATH`` needs.
+"""
+
+from __future__ import annotations
+
+import os
+import random
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+__all__ = [
+    "FORMAT_VERSION",
+    "save_checkpoint",
+    "load_checkpoint",
+    "rng_state",
+    "set_rng_state",
+    "load_policy",
+    "policy_loader",
+    "CheckpointPolicy",
+]
+
+FORMAT_VERSION = 1
+
+
+def save_checkpoint(path: str | os.PathLike, state: dict[str, Any]) -> Path:
+    """Write ``state`` to ``path`` atomically (temp file in the same folder + ``os.replace``)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    umask = os.umask(0)
+    os.umask(umask)
+    try:
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes it 0600; give it normal file permissions
+        with os.fdopen(fd, "wb") as f:
+            torch.save(state, f)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+    try:  # make the rename itself durable
+        dfd = os.open(path.parent, os.O_RDONLY)
+        try:
+            os.fsync(dfd)
+        finally:
+            os.close(dfd)
+    except OSError:  # pragma: no cover - some filesystems refuse fsync on directories
+        pass
+    return path
+
+
+def load_checkpoint(path: str | os.PathLike) -> dict[str, Any]:
+    """Load a checkpoint file, or ``checkpoint.pt`` inside a run folder."""
+    path = Path(path)
+    if path.is_dir():
+        path = path / "checkpoint.pt"
+    state = torch.load(path, map_location="cpu", weights_only=True)
+    version = state.get("format_version")
+    if version != FORMAT_VERSION:
+        raise ValueError(f"{path}: checkpoint format {version!r}, expected {FORMAT_VERSION}")
+    return state
+
+
+def rng_state(generator: torch.Generator | None = None) -> dict[str, Any]:
+    """Torch (global and ``generator``), Python and numpy global RNG states, weights_only-safe."""
+    kind, keys, pos, has_gauss, cached = np.random.get_state()
+    py_version, py_state, py_gauss = random.getstate()
+    return {
+        "torch": torch.get_rng_state(),
+        "generator": None if generator is None else generator.get_state(),
+        "python": [py_version, list(py_state), py_gauss],
+        "numpy": {
+            "kind": kind,
+            "keys": torch.from_numpy(keys.astype(np.int64)),
+            "pos": int(pos),
+            "has_gauss": int(has_gauss),
+            "cached": float(cached),
+        },
+    }
+
+
+def set_rng_state(state: dict[str, Any], generator: torch.Generator | None = None) -> None:
+    torch.set_rng_state(state["torch"])
+    if generator is not None and state.get("generator") is not None:
+        generator.set_state(state["generator"])
+    v, s, g = state["python"]
+    random.setstate((v, tuple(s), g))
+    n = state["numpy"]
+    np.random.set_state(
+        (n["kind"], n["keys"].numpy().astype(np.uint32), n["pos"], n["has_gauss"], n["cached"])
+    )
+
+
+def build_model(state: dict[str, Any]):
+    """The :class:`~tipcue.rl.models.ActorCritic` stored in a checkpoint, weights loaded."""
+    from .models import ActorCritic
+
+    m = state["model_meta"]
+    model = ActorCritic(
+        m["obs_dim"], m["n_actions"], tuple(m["hidden"]), m["activation"], tuple(m["value_hidden"])
+    )
+    model.load_state_dict(state["model"])
+    model.eval()
+    return model
+
+
+class CheckpointPolicy:
+    """A trained policy for PettingZoo loops: ``actions = policy(observations, infos)``.
+
+    Only the agents whose ``infos[agent]["needs_action"]`` is true (all of them when ``infos``
+    is None) get an action; their observations are batched into one forward pass.
+    """
+
+    def __init__(self, model, deterministic: bool = True, env_overrides: dict | None = None) -> None:
+        self.model = model
+        self.deterministic = deterministic
+        self.env_overrides = dict(env_overrides or {})
+
+    def act_batch(self, observation: np.ndarray, action_mask: np.ndarray) -> np.ndarray:
+        obs = torch.as_tensor(np.asarray(observation, np.float32))
+        mask = torch.as_tensor(np.asarray(action_mask)).bool()
+        return self.model.act(obs, mask, self.deterministic).numpy()
+
+    def __call__(self, observations, infos=None):
+        """PettingZoo dicts -> dict of actions; or, tipcue.policies' batched interface,
+        ``policy(obs [M, D], {"action_mask": [M, A]}) -> actions [M]``."""
+        if not isinstance(observations, dict):
+            return self.act_batch(observations, infos["action_mask"])
+        agents = [
+            a for a in observations if infos is None or infos.get(a, {}).get("needs_action", True)
+        ]
+        if not agents:
+            return {}
+        obs = np.stack([observations[a]["observation"] for a in agents])
+        mask = np.stack([observations[a]["action_mask"] for a in agents])
+        acts = self.act_batch(obs, mask)
+        return {a: int(x) for a, x in zip(agents, acts)}
+
+
+def load_policy(path: str | os.PathLike, deterministic: bool = True) -> CheckpointPolicy:
+    """Load the policy of a checkpoint (file or run folder) for evaluation or rollouts."""
+    state = load_checkpoint(path)
+    cfg = state.get("config", {})
+    overrides = {"n_obs_targets": cfg["n_obs_targets"]} if cfg.get("env") == "tipcue" else {}
+    return CheckpointPolicy(build_model(state), deterministic=deterministic, env_overrides=overrides)
+
+
+def policy_loader(path: str, n_obs_targets: int, seed: int | None = None) -> CheckpointPolicy:
+    """``tipcue.policies`` loader for ``checkpoint:PATH`` (``tipcue rollout --policy checkpoint:PATH``):
+    the argmax policy of the checkpoint, checked against the env's observation size."""
+    policy = load_policy(path, deterministic=True)
+    expected = 12 + 7 * int(n_obs_targets)
+    if policy.model.obs_dim != expected:
+        raise ValueError(
+            f"checkpoint {path!r} was trained on {policy.model.obs_dim} observations, the env gives "
+            f"{expected} (n_obs_targets={n_obs_targets}); a toy-env checkpoint cannot drive tipcue"
+        )
+    return policy

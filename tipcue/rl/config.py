@@ -1,0 +1,207 @@
+"""Training configuration (one flat dataclass, every field a command-line knob) and presets.
+
+Presets follow the paper (section 3, "Training Pipeline"): PPO, learning rate 3e-5, discount
+rate 0.995 per second, 2 x 2048 MLPs, 15-orbit episodes, target rate drawn U[100, 1000] per
+hour per episode, "all other parameters the RLlib defaults" (RLlib PPO: lambda 1.0, clip 0.3,
+30 SGD epochs of minibatch 128 over a 4000-sample batch, value loss coefficient 1.0 with the
+squared error clipped at 10, entropy 0, KL penalty 0.2 adapted towards 0.01, no gradient clip).
+``smoke`` and ``toy`` are small presets for 2 cores (``smoke``: real env; ``toy``: the toy env).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field, fields
+from typing import Any
+
+__all__ = ["PPOConfig", "PRESETS", "make_config", "config_to_dict", "config_from_dict"]
+
+
+def _f(default: Any, help: str, **kw: Any):
+    if isinstance(default, (dict, list)):
+        return field(default_factory=lambda d=default: type(d)(d), metadata={"help": help, **kw})
+    return field(default=default, metadata={"help": help, **kw})
+
+
+@dataclass
+class PPOConfig:
+    # environment
+    env: str = _f("toy", "environment: 'toy' (tipcue.rl.toy) or 'tipcue' (tipcue.parallel_env)")
+    constellation: str = _f("ring", "tipcue env: 'ring' or 'string'")
+    n_satellites: int = _f(3, "number of satellites (toy: number of agents)")
+    target_rate_per_hour: float | None = _f(None, "tipcue env: targets/hour; none = U[100, 1000] per episode")
+    comm: str = _f("free", "tipcue env: communication 'free' | 'none' | 'range'")
+    episode_orbits: float = _f(15.0, "tipcue env: episode length in orbits")
+    n_obs_targets: int = _f(32, "tipcue env: upcoming targets in the observation (N)")
+    env_options: dict = _f({}, "extra env config fields, KEY=VALUE (repeatable)")
+    # collection
+    workers: int = _f(0, "collector processes (MultiSyncCollector); 0 = collect in the main process")
+    backend: str = _f("local", "'local' (this machine) or 'ray' (TorchRL RayCollector)")
+    ray_address: str | None = _f(None, "ray: cluster address (e.g. 'auto' or 'ray://host:10001'); none = local Ray")
+    ray_collectors: int = _f(2, "ray: number of remote collectors")
+    ray_cpus_per_collector: float = _f(1.0, "ray: CPUs reserved per remote collector")
+    ray_memory_gb: float = _f(2.0, "ray: memory reserved per remote collector (GiB)")
+    frames_per_batch: int = _f(1024, "env steps per batch, all workers together")
+    total_frames: int = _f(40_000, "env steps to collect in the whole run")
+    # model
+    hidden: tuple = _f((64, 64), "policy MLP hidden sizes, e.g. 2048,2048")
+    value_hidden: tuple | None = _f(None, "value MLP hidden sizes; none = same as --hidden")
+    activation: str = _f("tanh", "tanh | relu | elu | silu")
+    # PPO with semi-MDP GAE
+    lr: float = _f(1e-3, "Adam learning rate")
+    adam_eps: float = _f(1e-5, "Adam epsilon")
+    gamma: float = _f(0.95, "discount rate per simulated second")
+    lmbda: float = _f(0.95, "GAE lambda (per decision)")
+    reward_at_end: bool = _f(False, "also discount R_k by gamma**dt_k (paper eq. 7, Dirac reward at the step end)")
+    clip_eps: float = _f(0.2, "PPO ratio clip")
+    epochs: int = _f(4, "SGD epochs per batch")
+    minibatch_size: int = _f(256, "decisions per minibatch")
+    vf_coef: float = _f(0.5, "value loss coefficient")
+    vf_loss_clip: float | None = _f(None, "clamp each squared value error at this (RLlib vf_clip_param)")
+    ent_coef: float = _f(0.0, "entropy bonus coefficient")
+    kl_coef: float = _f(0.0, "initial KL penalty coefficient (0 = off)")
+    kl_target: float = _f(0.01, "KL target for the adaptive KL coefficient")
+    target_kl_stop: float | None = _f(None, "stop the epochs of a batch when approx KL exceeds 1.5 x this")
+    max_grad_norm: float | None = _f(0.5, "gradient norm clip (none = off)")
+    normalize_advantage: bool = _f(True, "normalize advantages per minibatch")
+    # run
+    seed: int = _f(0, "seed (model init, env episodes, policy sampling)")
+    threads: int = _f(2, "torch threads of the training process (PPO updates)")
+    collect_threads: int = _f(1, "torch threads while collecting in the main process (workers=0)")
+    run_dir: str | None = _f(None, "output folder (logs, checkpoints, plots); none = runs/<preset>-<time>")
+    loggers: str = _f("csv,tensorboard", "comma list of csv | tensorboard")
+    checkpoint_every: int = _f(5, "checkpoint every N batches (0 = only at the end)")
+    keep_checkpoints: bool = _f(False, "also keep every checkpoint as checkpoints/ckpt_<batch>.pt")
+    progress: bool = _f(True, "tqdm progress bar")
+    plot: bool = _f(True, "write learning_curve.png at the end")
+    eval_episodes: int = _f(0, "evaluate the final policy (argmax) vs random on this many episodes")
+    preset: str = _f("custom", "preset name (informational; set by --preset)")
+
+
+_PAPER = dict(
+    env="tipcue",
+    target_rate_per_hour=None,
+    comm="free",
+    episode_orbits=15.0,
+    n_obs_targets=32,
+    hidden=(2048, 2048),
+    lr=3e-5,
+    gamma=0.995,
+    lmbda=1.0,
+    clip_eps=0.3,
+    epochs=30,
+    minibatch_size=128,
+    vf_coef=1.0,
+    vf_loss_clip=10.0,
+    ent_coef=0.0,
+    kl_coef=0.2,
+    kl_target=0.01,
+    max_grad_norm=None,
+    normalize_advantage=False,
+    frames_per_batch=4000,
+    total_frames=3_500_000,
+    workers=2,
+    checkpoint_every=10,
+)
+
+PRESETS: dict[str, dict[str, Any]] = {
+    "ring6": {**_PAPER, "constellation": "ring", "n_satellites": 6},
+    "ring12": {**_PAPER, "constellation": "ring", "n_satellites": 12},
+    "string3": {**_PAPER, "constellation": "string", "n_satellites": 3},
+    "string6": {**_PAPER, "constellation": "string", "n_satellites": 6},
+    # Real env, sized for 2 cores in minutes: short episodes, a fixed rate, 2 x 256 networks.
+    # A starting point; tune epochs / size on the real env (issue 6, evidence).
+    "smoke": dict(
+        env="tipcue",
+        constellation="ring",
+        n_satellites=6,
+        target_rate_per_hour=500.0,
+        comm="free",
+        episode_orbits=2.0,
+        n_obs_targets=32,
+        hidden=(256, 256),
+        lr=3e-4,
+        gamma=0.995,
+        lmbda=0.95,
+        clip_eps=0.2,
+        epochs=8,
+        minibatch_size=512,
+        frames_per_batch=4096,
+        total_frames=200_000,
+        workers=2,
+        checkpoint_every=5,
+    ),
+    # Toy env (tipcue.rl.toy): learns in well under a minute.
+    "toy": dict(
+        env="toy",
+        n_satellites=3,
+        hidden=(64, 64),
+        lr=1e-3,
+        gamma=0.95,
+        lmbda=0.95,
+        epochs=4,
+        minibatch_size=256,
+        frames_per_batch=1024,
+        total_frames=40_000,
+        workers=2,
+        checkpoint_every=5,
+        eval_episodes=20,
+    ),
+}
+
+
+def make_config(preset: str | None = None, **overrides: Any) -> PPOConfig:
+    """``PPOConfig`` from a preset (or the defaults) with ``overrides`` applied."""
+    values: dict[str, Any] = {}
+    if preset is not None:
+        if preset not in PRESETS:
+            raise ValueError(f"preset {preset!r}: must be one of {sorted(PRESETS)}")
+        values.update(PRESETS[preset])
+        values["preset"] = preset
+    values.update(overrides)
+    return config_from_dict(values)
+
+
+def config_to_dict(cfg: PPOConfig) -> dict[str, Any]:
+    d = dataclasses.asdict(cfg)
+    return {k: (list(v) if isinstance(v, tuple) else v) for k, v in d.items()}
+
+
+def config_from_dict(d: dict[str, Any]) -> PPOConfig:
+    names = {f.name for f in fields(PPOConfig)}
+    unknown = set(d) - names
+    if unknown:
+        raise ValueError(f"unknown PPOConfig fields: {sorted(unknown)}")
+    d = dict(d)
+    for k in ("hidden", "value_hidden"):
+        if d.get(k) is not None:
+            d[k] = tuple(int(x) for x in d[k])
+    cfg = PPOConfig(**d)
+    _validate(cfg)
+    return cfg
+
+
+def _validate(cfg: PPOConfig) -> None:
+    def check(cond: bool, name: str, allowed: str) -> None:
+        if not cond:
+            raise ValueError(f"PPOConfig.{name}={getattr(cfg, name)!r}: must be {allowed}")
+
+    check(cfg.env in ("toy", "tipcue"), "env", "'toy' or 'tipcue'")
+    check(cfg.backend in ("local", "ray"), "backend", "'local' or 'ray'")
+    check(cfg.workers >= 0, "workers", ">= 0")
+    check(cfg.frames_per_batch >= 1, "frames_per_batch", ">= 1")
+    check(cfg.total_frames >= 1, "total_frames", ">= 1")
+    check(len(cfg.hidden) >= 1 and all(h > 0 for h in cfg.hidden), "hidden", "positive sizes")
+    check(cfg.lr > 0, "lr", "> 0")
+    check(0 < cfg.gamma <= 1, "gamma", "in (0, 1]")
+    check(0 <= cfg.lmbda <= 1, "lmbda", "in [0, 1]")
+    check(cfg.clip_eps > 0, "clip_eps", "> 0")
+    check(cfg.epochs >= 1, "epochs", ">= 1")
+    check(cfg.minibatch_size >= 2, "minibatch_size", ">= 2")
+    check(cfg.kl_coef >= 0, "kl_coef", ">= 0")
+    check(cfg.threads >= 1, "threads", ">= 1")
+    check(cfg.collect_threads >= 1, "collect_threads", ">= 1")
+    check(cfg.checkpoint_every >= 0, "checkpoint_every", ">= 0")
+    check(cfg.ray_collectors >= 1, "ray_collectors", ">= 1")
+    for name in cfg.loggers.split(","):
+        check(name.strip() in ("", "csv", "tensorboard"), "loggers", "a comma list of csv, tensorboard")

@@ -1,0 +1,65 @@
+"""Picklable env constructors for collectors (multi-process and Ray workers).
+
+``EnvFactory(kind, options, seed)()`` builds an :class:`~tipcue.rl.adapter.AsyncMultiAgentEnv`
+around either the toy env (``kind="toy"``, options are :class:`~tipcue.rl.toy.ToyConfig` fields)
+or the real one (``kind="tipcue"``, options are ``tipcue.EnvConfig`` fields, passed to
+``tipcue.parallel_env(**options)``). The real env is imported lazily, inside the call, so that
+this module (and the whole RL stack) imports without it and nothing below ``tipcue.rl`` depends
+on ``tipcue.rl``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+from .adapter import AsyncMultiAgentEnv
+
+__all__ = ["EnvFactory", "make_parallel_env", "ENV_KINDS"]
+
+ENV_KINDS = ("toy", "tipcue")
+
+
+def make_parallel_env(kind: str, options: dict[str, Any] | None = None, seed: int | None = None):
+    """The PettingZoo ParallelEnv of ``kind`` with ``options`` (and ``seed`` when not None)."""
+    options = dict(options or {})
+    if seed is not None:
+        options["seed"] = seed
+    if kind == "toy":
+        from .toy import make_toy_env
+
+        return make_toy_env(**options)
+    if kind == "tipcue":
+        try:
+            from tipcue import parallel_env  # lazy: the env layer sits below tipcue.rl
+        except ImportError as exc:  # pragma: no cover - depends on the env being installed
+            raise ImportError(
+                "env='tipcue' needs tipcue.parallel_env (the environment package); "
+                f"it could not be imported: {exc}"
+            ) from exc
+        return parallel_env(**options)
+    raise ValueError(f"env kind {kind!r}: must be one of {ENV_KINDS}")
+
+
+@dataclass(frozen=True)
+class EnvFactory:
+    """Zero-argument, picklable constructor of the TorchRL env (one per collector worker)."""
+
+    kind: str = "toy"
+    options: dict[str, Any] = field(default_factory=dict)
+    seed: int | None = None
+
+    def __post_init__(self) -> None:
+        if self.kind not in ENV_KINDS:
+            raise ValueError(f"EnvFactory.kind={self.kind!r}: must be one of {ENV_KINDS}")
+
+    def __call__(self) -> AsyncMultiAgentEnv:
+        import torch
+
+        torch.set_flush_denormal(True)  # this runs in each collector worker: see PPOTrainer
+        env = AsyncMultiAgentEnv(make_parallel_env(self.kind, self.options, self.seed))
+        env.set_seed(self.seed)  # the first reset uses it
+        return env
+
+    def with_seed(self, seed: int | None) -> "EnvFactory":
+        return EnvFactory(self.kind, dict(self.options), seed)
