@@ -4,6 +4,7 @@ references built from the orbit layer's frame functions."""
 import math
 
 import numpy as np
+import references
 import pytest
 
 import tipcue
@@ -29,16 +30,7 @@ def mid_episode():
 
 
 def _reference_upcoming(sim, s):
-    """Plain loop: known, not imaged, next window not closed, by open time, first N."""
-    w, t = sim.windows, sim.t_s
-    best = {}
-    for row in range(w.sat_offsets[s], w.sat_offsets[s + 1]):
-        j = int(w.target[row])
-        if not sim.knowledge.known[s, j] or sim.knowledge.imaged[s, j] or w.t_close_s[row] <= t:
-            continue
-        if j not in best or w.t_open_s[row] < w.t_open_s[best[j]]:
-            best[j] = row
-    return sorted(best.values(), key=lambda r: (w.t_open_s[r], w.target[r]))[:N]
+    return references.upcoming_rows(sim, s, N)
 
 
 def test_upcoming_targets_match_a_plain_loop(mid_episode):

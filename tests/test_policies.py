@@ -2,6 +2,7 @@
 the oracle as an upper bound, and the oracle knowledge mode against the targets' appearance times."""
 
 import numpy as np
+import references
 import pytest
 
 import tipcue
@@ -161,15 +162,7 @@ def test_oracle_is_an_upper_bound_of_greedy_on_the_same_seed():
 
 # ----------------------------------------------------------------------------- oracle knowledge
 def _reference_upcoming(sim, s):
-    w, t = sim.windows, sim.t_s
-    best = {}
-    for row in range(w.sat_offsets[s], w.sat_offsets[s + 1]):
-        j = int(w.target[row])
-        if not sim.knowledge.known[s, j] or sim.knowledge.imaged[s, j] or w.t_close_s[row] <= t:
-            continue
-        if j not in best or w.t_open_s[row] < w.t_open_s[best[j]]:
-            best[j] = row
-    return sorted(best.values(), key=lambda r: (w.t_open_s[r], w.target[r]))[:N]
+    return references.upcoming_rows(sim, s, N)
 
 
 @pytest.mark.parametrize("comm", ["free", "none"])

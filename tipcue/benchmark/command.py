@@ -9,6 +9,7 @@ import sys
 import time
 from pathlib import Path
 
+from ..argtypes import positive_int as _positive_int
 from .grid import COMMS, CONSTELLATIONS, Grid, paper_grid, quick_grid
 
 DESCRIPTION = """\
@@ -23,16 +24,6 @@ Grids: the default is the paper's (4 baselines x ring|string x S in 1,2,3,6,12,2
 --quick is S in 1,2,6,12 x rate in 250,1000 x one seed (0), 3-orbit episodes, plus one 15-orbit
 Ring-6 @ 1000/h episode of the --focus policy for Figures 8 and 9 (129 episodes, a few minutes on 2
 cores). Any axis option below replaces that axis of the chosen grid."""
-
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {value}")
-    return value
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
