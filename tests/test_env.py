@@ -371,3 +371,40 @@ def test_range_comm_reaches_only_satellites_in_range_and_view():
     np.testing.assert_array_equal(ranged[1], free[1])
     assert (free[0] & ~ranged[0]).any() and (free[2] & ~ranged[2]).any()
     assert (ranged[0] & ~none[0]).any()
+
+
+def test_nadir_start_points_every_boresight_at_nadir():
+    env = tipcue.parallel_env(n_satellites=3, episode_orbits=0.05, target_rate_per_hour=100.0, initial_attitude="nadir")
+    env.reset(seed=0)
+    sim = env.sim
+    r, _ = sim.ephemeris.at(0.0)
+    nadir = -r / np.linalg.norm(r, axis=1, keepdims=True)
+    np.testing.assert_allclose(np.sum(sim.attitude.boresight_eci * nadir, axis=1), 1.0, atol=1e-12)
+    sim.attitude.point_nadir()
+    assert sim.attitude.settled.all() and np.all(sim.attitude.attitude_error_deg < 1e-6)
+
+
+def test_simultaneous_first_images_split_the_priority():
+    # Two satellites 1e-6 deg apart (0.1 mm), both starting on nadir with still wheels: they fly the
+    # same attitude, scan the same targets and, imaging the same target, take it at the same instant.
+    cfg = EnvConfig(constellation="string", n_satellites=2, string_spacing_deg=1e-6, target_rate_per_hour=1e5,
+                    episode_orbits=0.1, comm="none", initial_attitude="nadir", initial_wheel_speed_max_rpm=0.0)
+    env = TipCueParallelEnv(cfg)
+    obs, infos = env.reset(seed=2)
+    obs, rew, term, trunc, infos = env.step({"sat_0": SCAN, "sat_1": SCAN})
+    assert infos["sat_0"]["needs_action"] and infos["sat_1"]["needs_action"]
+    sim = env.sim
+    np.testing.assert_array_equal(sim.knowledge.known[0], sim.knowledge.known[1])
+    # Both always take their first upcoming target (the same one: their lists are identical).
+    while not env.event_log.images:
+        assert sim.windows.target[sim._obs_rows[0][0]] == sim.windows.target[sim._obs_rows[1][0]]
+        actions = {a: 0 for a in env.agents if infos[a]["needs_action"]}
+        assert len(actions) in (0, 2)
+        obs, rew, term, trunc, infos = env.step(actions)
+    (t0, s0, j0, r0, f0), (t1, s1, j1, r1, f1) = env.event_log.images[:2]
+    target = j0
+    assert j1 == target and t0 == t1 and {s0, s1} == {0, 1} and f0 and f1
+    prio = sim.targets.priority[target]
+    assert r0 == pytest.approx(prio / 2) and r1 == pytest.approx(prio / 2)
+    assert rew["sat_0"] == pytest.approx(prio / 2) and rew["sat_1"] == pytest.approx(prio / 2)
+    assert sim.ledger.total_reward == pytest.approx(prio)

@@ -14,6 +14,7 @@ from ..orbit.propagator import DragModel
 
 CONSTELLATIONS = ("ring", "string", "walker")
 KNOWLEDGE_MODES = ("scan", "oracle")
+INITIAL_ATTITUDES = ("random", "nadir")
 RENDER_MODES = (None, "rgb_array")
 DEFAULT_INCLINATION_DEG = {"ring": 90.0, "string": 60.0, "walker": 53.0}
 
@@ -78,6 +79,7 @@ class EnvConfig:
     scan_nadir_tolerance_deg: float = 3.0
     settle_tolerance_mrp: float = 0.01
     # Dynamics.
+    initial_attitude: str = "random"  # "random" (BSK-RL's) or "nadir" (boresight on nadir, tracking)
     initial_wheel_speed_max_rpm: float = 1500.0
     j2: bool = True
     drag: DragModel | None = None
@@ -126,6 +128,10 @@ class EnvConfig:
         _real(self.scan_processing_s, "scan_processing_s", 0.0, 3600.0, unit="s")
         _real(self.scan_nadir_tolerance_deg, "scan_nadir_tolerance_deg", 0.0, 90.0, low_open=True, unit="deg")
         _real(self.settle_tolerance_mrp, "settle_tolerance_mrp", 0.0, 1.0, low_open=True)
+        if self.initial_attitude not in INITIAL_ATTITUDES:
+            raise ValueError(
+                f"EnvConfig.initial_attitude must be one of {INITIAL_ATTITUDES}, got {self.initial_attitude!r}"
+            )
         _real(self.initial_wheel_speed_max_rpm, "initial_wheel_speed_max_rpm", 0.0, 6000.0, unit="rpm")
         if not isinstance(self.j2, bool):
             raise ValueError(f"EnvConfig.j2 must be a bool, got {self.j2!r}")

@@ -11,6 +11,8 @@ One clock in control periods ``k`` (``t = k * Tc``). Every satellite runs one ac
   control instant inside its window (``t_open <= t <= t_close``) at which the attitude is settled.
   The action also ends, unpaid, at the first instant after the window closes, or at the broadcast
   instant at which the satellite hears that the target was already imaged.
+* **start**: BSK-RL's random initial state (``initial_attitude="random"``), or every boresight on
+  nadir, turning with the Hill frame (``"nadir"``); wheels U[-max, max] rpm either way.
 * **masked** image action (a padded slot): legal but useless; it ends, unpaid, after one control
   period, with the satellite's pointing unchanged, and is logged.
 
@@ -34,7 +36,7 @@ import math
 
 import numpy as np
 
-from ..attitude import AttitudeConfig, AttitudeSim, quat_to_dcm_NB, random_initial_state
+from ..attitude import AttitudeConfig, AttitudeSim, dcm_to_mrp, quat_to_dcm_NB, random_initial_state
 from ..mission import (
     Knowledge,
     RewardLedger,
@@ -46,7 +48,7 @@ from ..mission import (
 from ..mission.upcoming import UpcomingTargets
 from ..orbit import Ephemeris, earth_rotation_angle_rad
 from ..orbit.constants import OMEGA_EARTH_RAD_S
-from ..orbit.frames import eci_to_ecef
+from ..orbit.frames import eci_to_ecef, hill_angular_velocity_eci, hill_dcm
 from .config import EnvConfig
 from .events import EventLog
 from .observation import ObsLayout, build_observations
@@ -120,6 +122,8 @@ class TipCueSimulation:
         self.upcoming = UpcomingTargets(self.windows)
         self.log = EventLog(n)
         sigma, omega, wheels = random_initial_state(attitude_rng, n, cfg.initial_wheel_speed_max_rpm)
+        if cfg.initial_attitude == "nadir":
+            sigma, omega = self._nadir_tracking_state()
         self.attitude.reset(sigma, omega, wheels)
         self.k = 0
         self.kind = np.full(n, IDLE, dtype=np.int8)
@@ -149,6 +153,15 @@ class TipCueSimulation:
     @property
     def t_s(self) -> float:
         return self.k * self.control_period_s
+
+    def _nadir_tracking_state(self):
+        """Attitude and body rate at t = 0 with the boresight on nadir, x along track, turning with
+        the Hill frame: B = (o_theta, -o_h, -o_r)."""
+        r, v = self.ephemeris.at(0.0)
+        hn = hill_dcm(r, v)  # rows o_r, o_theta, o_h
+        bn = np.stack([hn[:, 1], -hn[:, 2], -hn[:, 0]], axis=1)
+        omega_B = np.einsum("sij,sj->si", bn, hill_angular_velocity_eci(r, v))
+        return dcm_to_mrp(bn), omega_B
 
     # ------------------------------------------------------------------ observations
     def observe(self, sats: np.ndarray):
