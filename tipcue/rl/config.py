@@ -2,10 +2,16 @@
 
 Presets follow the paper (section 3, "Training Pipeline"): PPO, learning rate 3e-5, discount
 rate 0.995 per second, 2 x 2048 MLPs, 15-orbit episodes, target rate drawn U[100, 1000] per
-hour per episode, "all other parameters the RLlib defaults" (RLlib PPO: lambda 1.0, clip 0.3,
-30 SGD epochs of minibatch 128 over a 4000-sample batch, value loss coefficient 1.0 with the
-squared error clipped at 10, entropy 0, KL penalty 0.2 adapted towards 0.01, no gradient clip).
+hour per episode, the reward of a step discounted by ``gamma ** dt`` (eqs. 5-7 with the Dirac
+reward at the end of the step; BSK-RL's time-discounted learner does the same,
+``reward_time="step_end"``), "all other parameters the RLlib defaults" (RLlib PPO: lambda 1.0,
+clip 0.3, 30 SGD epochs of minibatch 128 over a 4000-sample batch, advantages standardized,
+value loss coefficient 1.0 with the squared error clipped at 10, entropy 0, KL penalty 0.2
+adapted towards 0.01, no gradient clip). RLlib standardizes advantages over the whole batch;
+``normalize_advantage`` here does it per minibatch.
+
 ``smoke`` and ``toy`` are small presets for 2 cores (``smoke``: real env; ``toy``: the toy env).
+``smoke`` was tuned on the real env (docs/training.md, ``bench/rl_smoke_study.py``).
 """
 
 from __future__ import annotations
@@ -88,6 +94,7 @@ _PAPER = dict(
     lr=3e-5,
     gamma=0.995,
     lmbda=1.0,
+    reward_at_end=True,
     clip_eps=0.3,
     epochs=30,
     minibatch_size=128,
@@ -97,7 +104,7 @@ _PAPER = dict(
     kl_coef=0.2,
     kl_target=0.01,
     max_grad_norm=None,
-    normalize_advantage=False,
+    normalize_advantage=True,
     frames_per_batch=4000,
     total_frames=3_500_000,
     workers=2,
@@ -109,8 +116,11 @@ PRESETS: dict[str, dict[str, Any]] = {
     "ring12": {**_PAPER, "constellation": "ring", "n_satellites": 12},
     "string3": {**_PAPER, "constellation": "string", "n_satellites": 3},
     "string6": {**_PAPER, "constellation": "string", "n_satellites": 6},
-    # Real env, sized for 2 cores in minutes: short episodes, a fixed rate, 2 x 256 networks.
-    # A starting point; tune epochs / size on the real env (issue 6, evidence).
+    # Real env, sized for 2 cores: learns in minutes (docs/training.md: 94 % of the greedy
+    # heuristic's reward, 3.7x random, after 586 s). Ring-6, a fixed rate, 2-orbit episodes,
+    # 2 x 256 networks; the reward discounted to the end of the action (reward_at_end, as the
+    # paper: without it the policy stalls at 60 % of greedy, since a target hours away then pays
+    # as much as one imaged now); 2048-step batches (about 2,300 decisions, one update per 5 s).
     "smoke": dict(
         env="tipcue",
         constellation="ring",
@@ -123,13 +133,15 @@ PRESETS: dict[str, dict[str, Any]] = {
         lr=3e-4,
         gamma=0.995,
         lmbda=0.95,
+        reward_at_end=True,
         clip_eps=0.2,
         epochs=8,
         minibatch_size=512,
-        frames_per_batch=4096,
-        total_frames=200_000,
+        frames_per_batch=2048,
+        total_frames=250_000,
         workers=2,
-        checkpoint_every=5,
+        checkpoint_every=10,
+        eval_episodes=10,
     ),
     # Toy env (tipcue.rl.toy): learns in well under a minute.
     "toy": dict(
