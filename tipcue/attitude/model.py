@@ -27,6 +27,7 @@ import mujoco
 import numpy as np
 
 from tipcue.assets import model_path
+from tipcue.checks import check_int
 
 #: Distance between neighbouring satellites in the (render-only) world layout [m].
 SATELLITE_SPACING_M = 4.0
@@ -73,12 +74,6 @@ class SatelliteParameters:
         return np.asarray(self.hub_inertia_B_kg_m2) + extra
 
 
-def _check_count(n_satellites) -> int:
-    if isinstance(n_satellites, bool) or not isinstance(n_satellites, numbers.Integral) or n_satellites < 1:
-        raise ValueError(f"n_satellites must be an int >= 1, got {n_satellites!r}")
-    return int(n_satellites)
-
-
 def _strip_visual(spec: mujoco.MjSpec) -> None:
     for group in (spec.geoms, spec.sites, spec.cameras, spec.lights, spec.materials, spec.textures):
         for element in list(group):
@@ -108,7 +103,7 @@ def build_model(
     xml_path : path, optional
         The satellite MJCF; default: tipcue's ``models/satellite.xml``.
     """
-    n = _check_count(n_satellites)
+    n = check_int(n_satellites, "n_satellites", 1)
     if not (isinstance(physics_step_s, numbers.Real) and math.isfinite(physics_step_s) and physics_step_s > 0):
         raise ValueError(f"physics_step_s must be a finite number > 0 [s], got {physics_step_s!r}")
     if not (isinstance(wheel_max_torque_N_m, numbers.Real) and math.isfinite(wheel_max_torque_N_m)):

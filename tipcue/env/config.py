@@ -4,9 +4,8 @@ from __future__ import annotations
 
 import dataclasses
 import datetime as _dt
-import math
-import numbers
 
+from ..checks import check_int, check_real
 from ..mission.comm import COMM_MODES, CommConfig
 from ..orbit import constellations as _constellations
 from ..orbit.epoch import DEFAULT_EPOCH_UTC, check_epoch
@@ -19,23 +18,12 @@ RENDER_MODES = (None, "rgb_array")
 DEFAULT_INCLINATION_DEG = {"ring": 90.0, "string": 60.0, "walker": 53.0}
 
 
-def _real(value, name, low=-math.inf, high=math.inf, *, low_open=False, unit=""):
-    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value):
-        raise ValueError(f"EnvConfig.{name} must be a finite number, got {value!r}")
-    too_low = value <= low if low_open else value < low
-    if too_low or value > high:
-        lo = "(" if low_open else "["
-        raise ValueError(f"EnvConfig.{name} must be in {lo}{low:g}, {high:g}] {unit}, got {value!r}".rstrip())
-    return float(value)
+def _real(value, name, *args, **kwargs):
+    return check_real(value, f"EnvConfig.{name}", *args, **kwargs)
 
 
-def _int(value, name, low, high=None):
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
-        raise ValueError(f"EnvConfig.{name} must be an int, got {value!r} ({type(value).__name__})")
-    if value < low or (high is not None and value > high):
-        allowed = f">= {low}" if high is None else f"in [{low}, {high}]"
-        raise ValueError(f"EnvConfig.{name} must be an int {allowed}, got {value}")
-    return int(value)
+def _int(value, name, *args):
+    return check_int(value, f"EnvConfig.{name}", *args)
 
 
 @dataclasses.dataclass(frozen=True)

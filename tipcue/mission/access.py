@@ -64,10 +64,10 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import numbers
 
 import numpy as np
 
+from tipcue.checks import check_real
 from tipcue.orbit.constants import OMEGA_EARTH_RAD_S, R_EARTH_M
 from tipcue.orbit.frames import eci_to_ecef
 from tipcue.orbit.propagator import Ephemeris
@@ -263,24 +263,18 @@ class AccessWindows:
 
 
 # ----------------------------------------------------------------------------- validation
-def _check_real(value, name: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value):
-        raise ValueError(f"{name} must be a finite number, got {value!r}")
-    return float(value)
-
-
 def _check_inputs(ephemeris, theta0_rad, target_u_ecef, t_start_s, t_end_s, appear_time_s, min_elevation_rad,
                   tolerance_s, sample_step_s):
     if not isinstance(ephemeris, Ephemeris):
         raise ValueError(f"ephemeris must be a tipcue.orbit.Ephemeris, got {type(ephemeris).__name__}")
-    theta0 = _check_real(theta0_rad, "theta0_rad")
+    theta0 = check_real(theta0_rad, "theta0_rad")
     u = np.asarray(target_u_ecef, dtype=float)
     if u.ndim != 2 or u.shape[1] != 3:
         raise ValueError(f"target_u_ecef must have shape [T, 3], got {u.shape}")
     if u.shape[0] and not np.allclose(np.linalg.norm(u, axis=1), 1.0, rtol=0.0, atol=1e-9):
         raise ValueError("target_u_ecef must hold unit vectors (finite, norm 1)")
-    t0 = _check_real(t_start_s, "t_start_s")
-    t1 = ephemeris.duration_s if t_end_s is None else _check_real(t_end_s, "t_end_s")
+    t0 = check_real(t_start_s, "t_start_s")
+    t1 = ephemeris.duration_s if t_end_s is None else check_real(t_end_s, "t_end_s")
     if not 0.0 <= t0 < t1 <= ephemeris.duration_s:
         raise ValueError(
             f"need 0 <= t_start_s < t_end_s <= ephemeris.duration_s = {ephemeris.duration_s} s, "
@@ -294,13 +288,13 @@ def _check_inputs(ephemeris, theta0_rad, target_u_ecef, t_start_s, t_end_s, appe
             raise ValueError("appear_time_s must not contain NaN")
     else:
         appear = None
-    el = _check_real(min_elevation_rad, "min_elevation_rad")
+    el = check_real(min_elevation_rad, "min_elevation_rad")
     if not 0.0 < el < 0.5 * math.pi:
         raise ValueError(f"min_elevation_rad must be in (0, pi/2) rad, got {el}")
-    tol = _check_real(tolerance_s, "tolerance_s")
+    tol = check_real(tolerance_s, "tolerance_s")
     if not 1e-6 <= tol <= 10.0:
         raise ValueError(f"tolerance_s must be in [1e-6, 10] s, got {tol}")
-    step = _check_real(sample_step_s, "sample_step_s")
+    step = check_real(sample_step_s, "sample_step_s")
     if not 1.0 <= step <= 300.0:
         raise ValueError(f"sample_step_s must be in [1, 300] s, got {step}")
     return theta0, u, t0, t1, appear, el, tol, step

@@ -10,12 +10,11 @@ The sets T >= K >= I of the paper are boolean masks over these indices, held by 
 from __future__ import annotations
 
 import dataclasses
-import math
-import numbers
 
 import numpy as np
 from scipy.spatial import cKDTree
 
+from tipcue.checks import check_real
 from tipcue.orbit.constants import R_EARTH_M
 
 #: Largest expected number of targets ``rate_per_hour * duration_s / 3600`` accepted by
@@ -104,12 +103,6 @@ class Targets:
         return cls(r_ecef_m=R_EARTH_M * u, u_ecef=u, priority=priority, appear_time_s=appear_time_s)
 
 
-def _check_positive(value, name: str, unit: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value) or value <= 0.0:
-        raise ValueError(f"{name} must be a finite number in (0, inf) {unit}, got {value!r}")
-    return float(value)
-
-
 def uniform_unit_vectors(rng: np.random.Generator, n: int) -> np.ndarray:
     """``n`` unit vectors [n, 3] uniform on the sphere (z ~ U[-1, 1], longitude ~ U[-pi, pi))."""
     z = rng.uniform(-1.0, 1.0, n)
@@ -133,8 +126,8 @@ def sample_targets(rng: np.random.Generator, rate_per_hour: float, duration_s: f
         raise ValueError(
             f"rng must be a numpy.random.Generator (e.g. numpy.random.default_rng(seed)), got {type(rng).__name__}"
         )
-    rate = _check_positive(rate_per_hour, "rate_per_hour", "targets per hour")
-    duration = _check_positive(duration_s, "duration_s", "s")
+    rate = check_real(rate_per_hour, "rate_per_hour", 0.0, low_open=True, unit="targets per hour")
+    duration = check_real(duration_s, "duration_s", 0.0, low_open=True, unit="s")
     mean = rate * duration / 3600.0
     if mean > MAX_EXPECTED_TARGETS:
         raise ValueError(

@@ -13,6 +13,7 @@ import numbers
 
 import numpy as np
 
+from ..checks import check_int, check_real
 from .constants import MU_EARTH_M3_S2, R_EARTH_M
 from .elements import elements_to_state
 
@@ -49,24 +50,8 @@ class Constellation:
         return elements_to_state(self.a_m, zeros, self.i_rad, self.raan_rad, zeros, self.arg_lat_rad)
 
 
-def _check_count(n_satellites, what: str = "n_satellites") -> int:
-    if isinstance(n_satellites, bool) or not isinstance(n_satellites, numbers.Integral):
-        raise ValueError(f"{what} must be an int >= 1, got {n_satellites!r} ({type(n_satellites).__name__})")
-    if n_satellites < 1:
-        raise ValueError(f"{what} must be an int >= 1, got {n_satellites}")
-    return int(n_satellites)
-
-
-def _check_real(value, name: str, low: float, high: float, unit: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value):
-        raise ValueError(f"{name} must be a finite number in [{low}, {high}] {unit}, got {value!r}")
-    if not low <= value <= high:
-        raise ValueError(f"{name} must be in [{low}, {high}] {unit}, got {value}")
-    return float(value)
-
-
 def _check_altitude(alt_km) -> float:
-    return _check_real(alt_km, "alt_km", MIN_ALTITUDE_KM, MAX_ALTITUDE_KM, "km")
+    return check_real(alt_km, "alt_km", MIN_ALTITUDE_KM, MAX_ALTITUDE_KM, unit="km")
 
 
 def _build(name, n, alt_km, inc_deg, raan_deg, arg_lat_deg) -> Constellation:
@@ -88,11 +73,11 @@ def ring(
     arg_lat0_deg: float = 0.0,
 ) -> Constellation:
     """The paper's ring: S satellites equally spaced in one circular plane (i = 90 deg, 800 km)."""
-    n = _check_count(n_satellites)
+    n = check_int(n_satellites, "n_satellites", 1)
     alt = _check_altitude(alt_km)
-    inc = _check_real(inclination_deg, "inclination_deg", 0.0, 180.0, "deg")
-    raan = _check_real(raan_deg, "raan_deg", -360.0, 360.0, "deg")
-    u0 = _check_real(arg_lat0_deg, "arg_lat0_deg", -360.0, 360.0, "deg")
+    inc = check_real(inclination_deg, "inclination_deg", 0.0, 180.0, unit="deg")
+    raan = check_real(raan_deg, "raan_deg", -360.0, 360.0, unit="deg")
+    u0 = check_real(arg_lat0_deg, "arg_lat0_deg", -360.0, 360.0, unit="deg")
     return _build(f"ring-{n}", n, alt, inc, raan, u0 - np.arange(n) * (360.0 / n))
 
 
@@ -108,8 +93,8 @@ def string(
 
     Satellite 0 leads; the string may not wrap: ``(S - 1) * spacing_deg < 360``.
     """
-    n = _check_count(n_satellites)
-    spacing = _check_real(spacing_deg, "spacing_deg", 0.0, 360.0, "deg")
+    n = check_int(n_satellites, "n_satellites", 1)
+    spacing = check_real(spacing_deg, "spacing_deg", 0.0, 360.0, unit="deg")
     if spacing == 0.0:
         raise ValueError("spacing_deg must be > 0 (two satellites may not share a slot)")
     if (n - 1) * spacing >= 360.0:
@@ -119,9 +104,9 @@ def string(
             f"at that spacing at most {max_n} satellites fit (use ring() for a full circle)"
         )
     alt = _check_altitude(alt_km)
-    inc = _check_real(inclination_deg, "inclination_deg", 0.0, 180.0, "deg")
-    raan = _check_real(raan_deg, "raan_deg", -360.0, 360.0, "deg")
-    u0 = _check_real(arg_lat0_deg, "arg_lat0_deg", -360.0, 360.0, "deg")
+    inc = check_real(inclination_deg, "inclination_deg", 0.0, 180.0, unit="deg")
+    raan = check_real(raan_deg, "raan_deg", -360.0, 360.0, unit="deg")
+    u0 = check_real(arg_lat0_deg, "arg_lat0_deg", -360.0, 360.0, unit="deg")
     return _build(f"string-{n}", n, alt, inc, raan, u0 - np.arange(n) * spacing)
 
 
@@ -138,15 +123,15 @@ def walker(
     Plane p has RAAN ``raan0 + p * 360 / P``; its satellite j sits at argument of latitude
     ``-j * 360 / (T / P) + p * F * 360 / T`` (so that, as in ring and string, j + 1 trails j).
     """
-    n = _check_count(n_satellites)
-    n_planes = _check_count(planes, "planes")
+    n = check_int(n_satellites, "n_satellites", 1)
+    n_planes = check_int(planes, "planes", 1)
     if n % n_planes:
         raise ValueError(f"planes must divide n_satellites: {n} satellites cannot fill {n_planes} planes equally")
     if isinstance(phasing, bool) or not isinstance(phasing, numbers.Integral) or not 0 <= phasing < n_planes:
         raise ValueError(f"phasing must be an int in [0, planes - 1] = [0, {n_planes - 1}], got {phasing!r}")
-    inc = _check_real(inclination_deg, "inclination_deg", 0.0, 180.0, "deg")
+    inc = check_real(inclination_deg, "inclination_deg", 0.0, 180.0, unit="deg")
     alt = _check_altitude(alt_km)
-    raan0 = _check_real(raan0_deg, "raan0_deg", -360.0, 360.0, "deg")
+    raan0 = check_real(raan0_deg, "raan0_deg", -360.0, 360.0, unit="deg")
     per_plane = n // n_planes
     p = np.repeat(np.arange(n_planes), per_plane)
     j = np.tile(np.arange(per_plane), n_planes)
