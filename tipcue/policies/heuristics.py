@@ -12,6 +12,7 @@ import math
 
 import numpy as np
 
+from ..checks import check_int
 from ..env.observation import ObsLayout
 
 
@@ -23,9 +24,7 @@ def _mask(info, n_actions: int) -> np.ndarray:
 
 
 def _check_n_obs(n_obs_targets) -> int:
-    if isinstance(n_obs_targets, bool) or not isinstance(n_obs_targets, (int, np.integer)) or n_obs_targets < 1:
-        raise ValueError(f"n_obs_targets must be an int >= 1, got {n_obs_targets!r}")
-    return int(n_obs_targets)
+    return check_int(n_obs_targets, "n_obs_targets", 1)
 
 
 class RandomPolicy:
@@ -121,9 +120,7 @@ class ScanWhenFewPolicy(GreedyPolicy):
 
     def __init__(self, n_obs_targets: int = 32, k: int = 4, **greedy_options):
         super().__init__(n_obs_targets, **greedy_options)
-        if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or not 1 <= k <= n_obs_targets:
-            raise ValueError(f"ScanWhenFewPolicy.k must be an int in [1, {n_obs_targets}], got {k!r}")
-        self.k = int(k)
+        self.k = check_int(k, "ScanWhenFewPolicy.k", 1, n_obs_targets)
 
     def __call__(self, obs, info) -> np.ndarray:
         mask = _mask(info, self.n_actions)
