@@ -173,3 +173,40 @@ def test_ground_track_nodes_two_body():
     assert nodes[0].t_s[0] == pytest.approx(period, abs=2e-3)
     lat0, lon0, alt0 = orbit.subsatellite_points(eph, theta0, 0.0)
     assert lon0[0, 0] == pytest.approx(-theta0, abs=1e-12) and alt0[0, 0] == pytest.approx(800e3, abs=1e-6)
+
+
+@pytest.mark.parametrize("make", [lambda: orbit.ring(6), lambda: orbit.string(3)], ids=["ring6", "string3"])
+def test_compiled_rk8_ephemeris_matches_adaptive_dop853(make):
+    """The default (compiled fixed-step RK8) ephemeris against scipy's adaptive DOP853 over 15 orbits:
+    within 1 mm of DOP853 at rtol 1e-11 and within 0.1 mm of DOP853 at rtol 1e-13 (the reference)."""
+    from tipcue.orbit.propagator import _integrate
+
+    c = make()
+    r0, v0 = c.initial_state_eci()
+    duration = 15 * c.period_s[0]
+    fast = orbit.Ephemeris.compute(r0, v0, duration)
+    slow = orbit.Ephemeris.compute(r0, v0, duration, method="dop853")
+    assert np.max(np.linalg.norm(fast.r_eci_m - slow.r_eci_m, axis=-1)) < 1e-3
+    y = _integrate(r0, v0, fast.t_grid_s, True, None, 1e-13, 1e-9)
+    r_ref = np.transpose(y[:, :3], (2, 0, 1))
+    v_ref = np.transpose(y[:, 3:], (2, 0, 1))
+    assert np.max(np.linalg.norm(fast.r_eci_m - r_ref, axis=-1)) < 1e-4
+    assert np.max(np.linalg.norm(fast.v_eci_m_s - v_ref, axis=-1)) < 1e-7
+    np.testing.assert_allclose(fast.a_eci_m_s2, orbit.acceleration_eci(fast.r_eci_m, fast.v_eci_m_s), rtol=1e-12)
+
+
+def test_compiled_rk8_drag_matches_the_numpy_acceleration():
+    """With a dense atmosphere (so that drag matters), the compiled integrator's drag is the numpy
+    one's: the grid accelerations agree and the orbit agrees with DOP853 on the numpy right-hand side."""
+    drag = orbit.DragModel(rho0_kg_m3=1e-9, h0_m=300e3, scale_height_m=50e3, area_m2=10.0)
+    c = orbit.ring(2, alt_km=300.0)
+    r0, v0 = c.initial_state_eci()
+    fast = orbit.Ephemeris.compute(r0, v0, 2 * c.period_s[0], drag=drag)
+    slow = orbit.Ephemeris.compute(r0, v0, 2 * c.period_s[0], drag=drag, method="dop853")
+    np.testing.assert_allclose(fast.a_eci_m_s2, orbit.acceleration_eci(fast.r_eci_m, fast.v_eci_m_s, drag=drag),
+                               rtol=1e-12, atol=1e-15)
+    no_drag = orbit.Ephemeris.compute(r0, v0, 2 * c.period_s[0])
+    assert np.max(np.linalg.norm(no_drag.r_eci_m - fast.r_eci_m, axis=-1)) > 100.0  # drag did act
+    assert np.max(np.linalg.norm(fast.r_eci_m - slow.r_eci_m, axis=-1)) < 1e-3
+    with pytest.raises(ValueError, match="method"):
+        orbit.Ephemeris.compute(r0, v0, 60.0, method="euler")

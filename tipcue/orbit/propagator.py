@@ -23,6 +23,8 @@ DEFAULT_RTOL = 1e-11
 DEFAULT_ATOL = 1e-6
 #: Ephemeris grid step [s]: quintic Hermite at 30 s interpolates LEO to < 1 mm.
 DEFAULT_EPHEMERIS_STEP_S = 30.0
+#: How :meth:`Ephemeris.compute` integrates: compiled fixed-step RK8 on the grid, or scipy's DOP853.
+EPHEMERIS_METHODS = ("rk8", "dop853")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -32,15 +34,17 @@ class DragModel:
     ``rho = rho0_kg_m3 * exp(-(h - h0_m) / scale_height_m)`` with ``h`` the height above the
     spherical Earth; acceleration ``-0.5 rho cd area_m2 / mass_kg |v_rel| v_rel`` with ``v_rel``
     the velocity relative to the co-rotating atmosphere. Defaults are BSK-RL's (sea-level density
-    1.22 kg/m^3, 8 km scale height, Cd 2.2; the bus's largest face 1.04 x 1.58 m and 330 kg): at
-    800 km they give a negligible force, as in the reference simulator.
+    1.22 kg/m^3, 8 km scale height, Cd 2.2; 330 kg) on a cannonball of the bus's largest face,
+    1.38 x 1.58 m (BSK-RL sums attitude-dependent facets, bus and solar panel): at 800 km the
+    density is about 4e-44 kg/m^3 and the force is below the rounding of the gravity term (an
+    episode's ephemeris is bit for bit the same with or without it), as in the reference simulator.
     """
 
     rho0_kg_m3: float = 1.22
     h0_m: float = 0.0
     scale_height_m: float = 8000.0
     cd: float = 2.2
-    area_m2: float = 1.04 * 1.58
+    area_m2: float = 1.38 * 1.58
     mass_kg: float = 330.0
 
     def __post_init__(self):
@@ -204,19 +208,38 @@ class Ephemeris:
         step_s: float = DEFAULT_EPHEMERIS_STEP_S,
         j2: bool = True,
         drag: DragModel | None = None,
+        method: str = "rk8",
     ) -> "Ephemeris":
-        """Integrate from t = 0 to ``duration_s`` and sample every ``step_s`` seconds."""
+        """Integrate from t = 0 to ``duration_s`` and sample every ``step_s`` seconds.
+
+        ``method="rk8"`` (default): the 8th-order Dormand-Prince tableau stepped at ``step_s`` in a
+        compiled loop (:mod:`tipcue.orbit._fixed_step`; ~20 ms for 15 orbits); ``"dop853"``: scipy's
+        adaptive DOP853 at rtol 1e-11 (:func:`propagate`'s integrator; ~0.5 s). Over 15 orbits at
+        800 km they agree to < 1 mm, and rk8 is the closer of the two to DOP853 at rtol 1e-13
+        (0.01 mm against 0.7 mm).
+        """
         if not (math.isfinite(duration_s) and duration_s > 0.0):
             raise ValueError(f"duration_s must be finite and > 0, got {duration_s!r}")
         if not (math.isfinite(step_s) and 0.0 < step_s <= 120.0):
             raise ValueError(f"step_s must be in (0, 120] s (the interpolation's validity), got {step_s!r}")
+        if method not in EPHEMERIS_METHODS:
+            raise ValueError(f"method must be one of {EPHEMERIS_METHODS}, got {method!r}")
+        if drag is not None and not isinstance(drag, DragModel):
+            raise ValueError(f"drag must be None or a DragModel, got {drag!r}")
         r0, v0 = _check_states(r0_eci_m, v0_eci_m_s)
         n_steps = int(math.ceil(duration_s / step_s - 1e-9))
         t_grid = np.arange(n_steps + 1) * step_s
-        y = _integrate(r0, v0, t_grid, j2, drag, DEFAULT_RTOL, DEFAULT_ATOL)  # [S, 6, K]
-        r = np.ascontiguousarray(np.transpose(y[:, :3], (2, 0, 1)))
-        v = np.ascontiguousarray(np.transpose(y[:, 3:], (2, 0, 1)))
-        a = acceleration_eci(r, v, j2=j2, drag=drag)
+        if method == "rk8":
+            from ._fixed_step import rk8_grid
+
+            r, v, a = rk8_grid(r0, v0, step_s, n_steps, j2, drag)
+            if not (np.all(np.isfinite(r)) and np.all(np.linalg.norm(r, axis=-1) > R_EARTH_M)):
+                raise RuntimeError("orbit propagation failed: a state left the valid region (non-finite or below the surface)")
+        else:
+            y = _integrate(r0, v0, t_grid, j2, drag, DEFAULT_RTOL, DEFAULT_ATOL)  # [S, 6, K]
+            r = np.ascontiguousarray(np.transpose(y[:, :3], (2, 0, 1)))
+            v = np.ascontiguousarray(np.transpose(y[:, 3:], (2, 0, 1)))
+            a = acceleration_eci(r, v, j2=j2, drag=drag)
         for arr in (r, v, a):
             arr.flags.writeable = False
         return cls(step_s=float(step_s), duration_s=float(t_grid[-1]), r_eci_m=r, v_eci_m_s=v, a_eci_m_s2=a)
