@@ -13,7 +13,12 @@ stored momentum: sqrt(3) x 1500 rpm), 60 deg slew settle times from 0 rpm and fr
 (+1000, -1000, +500) rpm, the largest body-rate component over omega_max, the residual error once
 settled, nadir-tracking error over one orbit, and the CPU cost for 6 satellites.
 
-Run: ``python bench/attitude_timing_study.py`` (about a minute on 2 cores).
+Both parts run for one flight-software profile (``--profile``: ``paper``, the default, or
+``bsk-rl-defaults``). Part B also tries Tc = 2 s with RK4 at h = 2 s (half the physics cost) and
+says whether Tc divides the paper's scan phases (45 / 90 / 45 s) and broadcast period (50 s), which
+the environment's clock needs.
+
+Run: ``python bench/attitude_timing_study.py [--profile paper]`` (about a minute on 2 cores).
 """
 
 from __future__ import annotations
@@ -28,7 +33,7 @@ import numpy as np
 from scipy.linalg import expm
 
 from tipcue.attitude import (
-    AttitudeConfig,
+    ATTITUDE_PROFILES,
     AttitudeSim,
     ControllerGains,
     build_model,
@@ -36,6 +41,7 @@ from tipcue.attitude import (
     principal_angle_rad,
     quat_to_dcm_NB,
     satellite_parameters,
+    attitude_config,
     slew,
 )
 from tipcue.orbit import Ephemeris, ring
@@ -60,18 +66,19 @@ def _slew(cfg, wheels_rpm, integrator=None):
     sim.reset(np.zeros((1, 3)), np.zeros((1, 3)), np.asarray(wheels_rpm)[None] * RPM)
     sim.hold(0, SIGMA_60)
     traj = sim.advance_recorded(int(SLEW_S / cfg.control_period_s))
-    return traj.sigma_BN[:, 0], traj.wheel_speed_rad_s[:, 0], traj.t_s, traj.attitude_error_norm[:, 0]
+    rate_err = np.linalg.norm(traj.rate_error_B_rad_s[:, 0], axis=1)
+    return traj.sigma_BN[:, 0], traj.wheel_speed_rad_s[:, 0], traj.t_s, _settle(traj.t_s, traj.attitude_error_norm[:, 0], rate_err, cfg)
 
 
-def _settle(t, err, tol=0.01):
-    hit = np.flatnonzero(err <= tol)
+def _settle(t, err, rate_err, cfg):
+    hit = np.flatnonzero((err <= cfg.settle_tolerance_mrp) & (rate_err <= cfg.settle_rate_tolerance_rad_s))
     return float(t[hit[0]]) if hit.size else math.nan
 
 
-def momentum_drift(h_s: float, n_orbit_s: int = 6000, seed: int = 0) -> float:
+def momentum_drift(h_s: float, n_orbit_s: int = 6000, seed: int = 0, u_max: float = 0.4) -> float:
     """Largest relative change of the total angular momentum (ECI) over one orbit of random wheel
     torques held for 1 s each (bounded cumulative impulse), wheels starting at U[-1500, 1500] rpm."""
-    model = build_model(1, physics_step_s=h_s)
+    model = build_model(1, physics_step_s=h_s, wheel_max_torque_N_m=u_max)
     data = mujoco.MjData(model)
     p = satellite_parameters(model)
     rng = np.random.default_rng(seed)
@@ -107,9 +114,9 @@ def nadir_run(cfg, duration_s, seed=3, n_sat=1, eph=None):
     return traj, ang
 
 
-def part_a():
+def part_a(profile):
     rows = []
-    ref_cfg = AttitudeConfig(physics_step_s=1.0 / 32.0)
+    ref_cfg = attitude_config(profile, physics_step_s=1.0 / 32.0)
     ref0 = slew(SIGMA_60, (0, 0, 0), SLEW_S, config=ref_cfg)
     ref1 = slew(SIGMA_60, WHEELS_LOADED_RPM, SLEW_S, config=ref_cfg)
     ref_nadir, _ = nadir_run(ref_cfg, 6000.0)
@@ -119,21 +126,21 @@ def part_a():
         ("implicitfast", 1.0, mujoco.mjtIntegrator.mjINT_IMPLICITFAST),
     ]
     for name, h, integ in cases:
-        cfg = AttitudeConfig(physics_step_s=h)
+        cfg = attitude_config(profile, physics_step_s=h)
         row = {"integrator": name, "h_s": h}
         for key, ref, wheels in (("0rpm", ref0, (0, 0, 0)), ("loaded", ref1, WHEELS_LOADED_RPM)):
             if integ is None:
                 res = slew(SIGMA_60, wheels, SLEW_S, config=cfg)
-                sig, w, t, err = res.sigma_BN, res.wheel_speed_rad_s, res.t_s, res.error_norm_mrp
+                sig, w, settle = res.sigma_BN, res.wheel_speed_rad_s, res.settle_time_s
             else:
-                sig, w, t, err = _slew(cfg, wheels, integ)
+                sig, w, _, settle = _slew(cfg, wheels, integ)
             row[f"att_diff_deg_{key}"] = float(np.max(_angle_deg(sig, ref.sigma_BN)))
             row[f"wheel_diff_rpm_{key}"] = float(np.max(np.abs(w - ref.wheel_speed_rad_s)) / RPM)
-            row[f"settle_s_{key}"] = _settle(t, err)
+            row[f"settle_s_{key}"] = settle
         if integ is None:
             traj, _ = nadir_run(cfg, 6000.0)
             row["nadir_orbit_att_diff_deg"] = float(np.max(_angle_deg(traj.sigma_BN[:, 0], ref_nadir.sigma_BN[:, 0])))
-            row["momentum_drift_rel"] = momentum_drift(h)
+            row["momentum_drift_rel"] = momentum_drift(h, u_max=cfg.wheel_max_torque_N_m)
         rows.append(row)
     return rows, {"settle_s_0rpm": ref0.settle_time_s, "settle_s_loaded": ref1.settle_time_s}
 
@@ -202,17 +209,24 @@ def throughput(cfg, n_sat=6, sim_s=600.0, reps=3):
     return sim_s / float(np.median(times))
 
 
-def part_b():
-    gains = ControllerGains()
+def divides_env_periods(tc: float) -> bool:
+    """Whether Tc divides the paper's scan phases (45 / 90 / 45 s) and broadcast period (50 s)."""
+    return all(abs(x / tc - round(x / tc)) < 1e-9 for x in (45.0, 90.0, 45.0, 50.0))
+
+
+def part_b(profile):
+    gains = attitude_config(profile).gains
     model = build_model(1)
     p = satellite_parameters(model)
     i_fsw = np.asarray(p.hub_inertia_B_kg_m2)
     i_plant = p.total_inertia_B_kg_m2
     h_loaded = math.sqrt(3.0) * 1500.0 * RPM * p.wheel_spin_inertia_kg_m2
     rows = []
-    for tc in (2.0, 1.0, 0.5, 0.25, 0.1, 0.05):
+    for tc, h in ((5.0, 1.0), (2.0, 2.0), (2.0, 1.0), (1.0, 1.0), (0.5, 0.5), (0.25, 0.25), (0.1, 0.1), (0.05, 0.05)):
         row = {
             "Tc_s": tc,
+            "h_s": h,
+            "env_ok": divides_env_periods(tc),
             "P_Tc_over_Imin": gains.P * tc / float(np.min(i_fsw)),
             "rho_h0": spectral_radius(tc, 0.0, gains, i_fsw, i_plant),
             "rho_h21.7": spectral_radius(tc, h_loaded, gains, i_fsw, i_plant),
@@ -224,13 +238,19 @@ def part_b():
             row["note"] = "rejected (P Tc / I_min >= 2)"
             rows.append(row)
             continue
-        cfg = AttitudeConfig(control_period_s=tc, physics_step_s=min(tc, 1.0))
+        cfg = attitude_config(profile, control_period_s=tc, physics_step_s=h)
         for key, wheels in (("0rpm", (0, 0, 0)), ("loaded", WHEELS_LOADED_RPM)):
             res = slew(SIGMA_60, wheels, SLEW_S, config=cfg)
             row[f"settle_s_{key}"] = res.settle_time_s
+            ref = slew(SIGMA_60, wheels, SLEW_S, config=attitude_config(profile, control_period_s=0.05,
+                                                                          physics_step_s=0.05))
+            t_common = res.t_s[res.t_s <= SLEW_S]
+            idx_ref = np.rint(t_common / 0.05).astype(int)
+            row[f"att_diff_vs_0.05_deg_{key}"] = float(np.max(_angle_deg(res.sigma_BN[: t_common.size],
+                                                                          ref.sigma_BN[idx_ref])))
             row[f"max_rate_over_omega_max_{key}"] = float(np.max(np.abs(res.omega_BN_B)) / gains.omega_max_rad_s)
             after = res.t_s >= res.settle_time_s + 100.0
-            row[f"residual_deg_{key}"] = float(np.max(res.error_deg[after]))
+            row[f"residual_deg_{key}"] = float(np.max(res.error_deg[after])) if after.any() else math.nan
         _, ang = nadir_run(cfg, 6000.0)
         t = np.arange(ang.shape[0]) * tc
         row["nadir_err_deg_1000_6000s"] = float(np.max(ang[t >= 1000.0]))
@@ -254,9 +274,11 @@ def _fmt(x, digits=3):
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--json", action="store_true", help="also print the raw rows as JSON lines")
+    parser.add_argument("--profile", choices=tuple(ATTITUDE_PROFILES), default="paper", help="flight-software profile")
     args = parser.parse_args()
     t_start = time.time()
-    rows_a, ref = part_a()
+    rows_a, ref = part_a(args.profile)
+    print(f"## Profile: {args.profile}\n")
     print("### Physics step (Tc = 1 s; reference: RK4 at h = 1/32 s)\n")
     print(
         "| integrator | h [s] | 60 deg slew, 0 rpm: max attitude diff [deg] | wheel diff [rpm] | settle [s] "
@@ -272,28 +294,26 @@ def main():
             f"| {_fmt(r.get('momentum_drift_rel'))} |"
         )
     print(f"\nReference settle times: {ref['settle_s_0rpm']} s (0 rpm), {ref['settle_s_loaded']} s (loaded).\n")
-    rows_b = part_b()
-    print("### Control period (RK4, h = min(Tc, 1 s))\n")
+    rows_b = part_b(args.profile)
+    print("### Control period (RK4 at step h)\n")
     print(
-        "| Tc [s] | P Tc / I_min | rate-mode eigenvalue, x axis (continuous: exp(-P Tc / I)) "
+        "| Tc [s] | h [s] | divides 45/90/45/50 s | P Tc / I_min | rate-mode eigenvalue, x axis (continuous: exp(-P Tc / I)) "
         "| spectral radius, h = 0 / 21.7 N m s "
-        "| settle 60 deg, 0 rpm [s] | settle 60 deg, loaded [s] | max rate / omega_max (0 rpm, loaded) "
+        "| settle 60 deg, 0 rpm [s] | settle 60 deg, loaded [s] | max attitude diff vs Tc = 0.05 s (0 rpm, loaded) [deg] "
+        "| max rate / omega_max (0 rpm, loaded) "
         "| residual after settle + 100 s [deg] (0 rpm, loaded) | nadir error, t in [1000, 6000] s [deg] "
         "| sim s per CPU s, S = 6 |"
     )
-    print("|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows_b:
+        head = (f"| {_fmt(r['Tc_s'])} | {_fmt(r['h_s'])} | {'yes' if r['env_ok'] else 'no'} | {_fmt(r['P_Tc_over_Imin'])} "
+                f"| {_fmt(r['rate_mode'])} ({_fmt(r['rate_mode_continuous'])}) | {_fmt(r['rho_h0'])} / {_fmt(r['rho_h21.7'])} ")
         if "note" in r:
-            print(
-                f"| {_fmt(r['Tc_s'])} | {_fmt(r['P_Tc_over_Imin'])} | {_fmt(r['rate_mode'])} "
-                f"({_fmt(r['rate_mode_continuous'])}) | {_fmt(r['rho_h0'])} / {_fmt(r['rho_h21.7'])} "
-                f"| {r['note']} | | | | | |"
-            )
+            print(head + f"| {r['note']} | | | | | | |")
             continue
         print(
-            f"| {_fmt(r['Tc_s'])} | {_fmt(r['P_Tc_over_Imin'])} | {_fmt(r['rate_mode'])} "
-            f"({_fmt(r['rate_mode_continuous'])}) | {_fmt(r['rho_h0'])} / {_fmt(r['rho_h21.7'])} "
-            f"| {_fmt(r['settle_s_0rpm'])} | {_fmt(r['settle_s_loaded'])} "
+            head + f"| {_fmt(r['settle_s_0rpm'])} | {_fmt(r['settle_s_loaded'])} "
+            f"| {_fmt(r['att_diff_vs_0.05_deg_0rpm'])}, {_fmt(r['att_diff_vs_0.05_deg_loaded'])} "
             f"| {_fmt(r['max_rate_over_omega_max_0rpm'])}, {_fmt(r['max_rate_over_omega_max_loaded'])} "
             f"| {_fmt(r['residual_deg_0rpm'])}, {_fmt(r['residual_deg_loaded'])} "
             f"| {_fmt(r['nadir_err_deg_1000_6000s'])} | {_fmt(r['sim_s_per_cpu_s_S6'])} |"

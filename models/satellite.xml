@@ -5,7 +5,8 @@
 
   Body frame B: the imager's boresight is +z, the solar panel's normal is -z.
   Wheels: hinge joints on body x, y, z at the bus centre of mass, so each adds only its own inertia
-  (spin Js = 0.0796 kg m^2, transverse Js / 2). |torque| <= 0.2 N m via ctrlrange; the 6000 rpm speed
+  (spin Js = 0.0796 kg m^2, transverse Js / 2). |torque| <= u_max via ctrlrange (build_model writes the
+  profile's u_max: 0.4 N m in the paper's, 0.2 in BSK-RL's defaults); the 6000 rpm speed
   limit is enforced by the flight software.
   The S-satellite model is assembled from this file with mujoco.MjSpec (tipcue.attitude.build_model),
   which prefixes each copy "sat{i}/", sets the options below programmatically (RK4 at the chosen

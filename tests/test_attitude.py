@@ -15,6 +15,7 @@ from tipcue.attitude import (
     AttitudeDivergenceError,
     AttitudeSim,
     ControllerGains,
+    attitude_config,
     PointingMode,
     build_model,
     dcm_to_mrp,
@@ -34,15 +35,18 @@ from tipcue.attitude.pointing import reference_chunk
 from tipcue.orbit import OMEGA_EARTH_RAD_S, R_EARTH_M, Ephemeris, ecef_to_eci, latlon_to_ecef, ring
 
 RPM = 2.0 * math.pi / 60.0
-OMEGA_MAX = math.radians(3.0)
 AXIS_111 = np.ones(3) / math.sqrt(3.0)
 SIGMA_60 = math.tan(math.radians(60.0) / 4.0) * AXIS_111
 
-#: Measured (bench/attitude_timing_study.py, Tc = 1 s, RK4 1 s) and recorded: a 60 deg slew about
-#: (1, 1, 1)/sqrt(3) from rest settles (|sigma_BR| <= 0.01) at 56 s with the wheels at 0 rpm and at
-#: 97 s with the wheels at (+1000, -1000, +500) rpm.
-SETTLE_60_0RPM_S = 56.0
-SETTLE_60_LOADED_S = 97.0
+#: Per profile: the published steering rate limit [rad/s] and wheel torque limit [N m], and the
+#: measured and recorded settle times (bench/attitude_timing_study.py, Tc = 1 s, RK4 1 s) of a
+#: 60 deg slew about (1, 1, 1)/sqrt(3) from rest with the wheels at 0 rpm and at
+#: (+1000, -1000, +500) rpm: 56 / 97 s with BSK-RL's defaults (recorded before the paper profile
+#: existed; the profile must keep them), 54 / 56 s with the paper's (reference [11]'s) settings.
+PROFILES = {
+    "paper": dict(omega_max=0.087, u_max=0.4, settle_0rpm_s=54.0, settle_loaded_s=56.0),
+    "bsk-rl-defaults": dict(omega_max=math.radians(3.0), u_max=0.2, settle_0rpm_s=56.0, settle_loaded_s=97.0),
+}
 
 BACKENDS = ["numba", "numba-pyloop", "numpy"] if K.HAVE_NUMBA else ["numpy"]
 
@@ -178,7 +182,9 @@ def test_model_layout_and_options():
         for flag in ("mjDSBL_AUTORESET", "mjDSBL_GRAVITY", "mjDSBL_CONTACT", "mjDSBL_CONSTRAINT"):
             assert m.opt.disableflags & int(getattr(mujoco.mjtDisableBit, flag))
         assert not m.opt.disableflags & int(mujoco.mjtDisableBit.mjDSBL_CLAMPCTRL)
-        np.testing.assert_array_equal(m.actuator_ctrlrange, np.tile([-0.2, 0.2], (12, 1)))
+        np.testing.assert_array_equal(m.actuator_ctrlrange, np.tile([-0.4, 0.4], (12, 1)))  # the paper's u_max
+        m2 = build_model(1, visual=visual, wheel_max_torque_N_m=0.2)
+        np.testing.assert_array_equal(m2.actuator_ctrlrange, np.tile([-0.2, 0.2], (3, 1)))
         assert m.opt.timestep == 1.0
     vis = build_model(2, visual=True)
     assert vis.ncam == 2 and vis.nsite >= 2 and vis.ngeom > 0
@@ -265,7 +271,7 @@ def test_positive_wheel_torque_spins_the_bus_the_other_way():
 
 
 def test_physics_clamps_motor_torque_to_ctrlrange():
-    m = build_model(1)
+    m = build_model(1, wheel_max_torque_N_m=0.2)
     d1, d2 = mujoco.MjData(m), mujoco.MjData(m)
     d1.ctrl[:] = [1.0, -5.0, 0.2]
     d2.ctrl[:] = [0.2, -0.2, 0.2]
@@ -297,25 +303,32 @@ def _random_fsw_case(rng):
     )
 
 
+@pytest.mark.parametrize("profile", ["paper", "bsk-rl-defaults"])
 @pytest.mark.parametrize("feedforward", [True, False])
-def test_numpy_laws_match_reference(feedforward):
+def test_numpy_laws_match_reference(feedforward, profile):
     rng = np.random.default_rng(11)
-    gains = ControllerGains(feedforward=feedforward)
+    cfg = attitude_config(profile, steering_feedforward=feedforward)
+    gains = cfg.gains
+    u_max = cfg.wheel_max_torque_N_m
+    # The published values, typed in (paper: reference [11]; else BSK-RL 1.3.8's defaults).
+    P, omega_max, u_max_published = (30.0, 0.087, 0.4) if profile == "paper" else (150.0, math.radians(3.0), 0.2)
+    assert (gains.P, gains.omega_max_rad_s, u_max) == (P, omega_max, u_max_published)
+    assert gains.integral_limit == pytest.approx(0.04, rel=1e-12)  # BSK-RL: 2 / Ki * 0.1 at Ki = 5
     inertia = (82.1, 98.4, 121.0)
     for _ in range(200):
         c = _random_fsw_case(rng)
-        w_ref, wp_ref = ref_steering(c["sigma"], gains.K1, gains.K3, gains.omega_max_rad_s, feedforward)
+        w_ref, wp_ref = ref_steering(c["sigma"], 0.25, 3.0, omega_max, feedforward)
         w, wp = mrp_steering(c["sigma"][None], gains)
         np.testing.assert_allclose(w[0], w_ref, rtol=1e-12, atol=1e-16)
         np.testing.assert_allclose(wp[0], wp_ref, rtol=1e-12, atol=1e-16)
         lr_ref, z_ref = ref_servo(
-            c["omega"], w_ref, wp_ref, c["w_rn"], c["dw_rn"], c["wheel"], c["z"], 1.0, inertia, 0.0796, 150.0, 5.0, 0.04
+            c["omega"], w_ref, wp_ref, c["w_rn"], c["dw_rn"], c["wheel"], c["z"], 1.0, inertia, 0.0796, P, 5.0, 0.04
         )
         lr, z = rate_servo(c["omega"], w, wp, c["w_rn"], c["dw_rn"], c["wheel"], c["z"], 1.0, inertia, 0.0796, gains)
         np.testing.assert_allclose(lr[0], lr_ref, rtol=1e-12, atol=1e-12)
         np.testing.assert_allclose(z[0], z_ref, rtol=1e-12, atol=1e-15)
-        u_ref = ref_wheel_limits(lr_ref, c["wheel"], 1.0, 0.0796, 0.2, 6000 * RPM)
-        u = wheel_motor_torque(lr, c["wheel"], 1.0, 0.0796, 0.2, 6000 * RPM)
+        u_ref = ref_wheel_limits(lr_ref, c["wheel"], 1.0, 0.0796, u_max_published, 6000 * RPM)
+        u = wheel_motor_torque(lr, c["wheel"], 1.0, 0.0796, u_max, 6000 * RPM)
         np.testing.assert_allclose(u[0], u_ref, rtol=1e-12, atol=1e-15)
 
 
@@ -325,7 +338,7 @@ def test_integral_off_when_ki_is_zero():
                        np.ones(3) * 0.02, 1.0, (82.1, 98.4, 121.0), 0.0796, gains)  # fmt: skip
     np.testing.assert_array_equal(z, 0.0)
     lr_ref, _ = ref_servo([0.01] * 3, [0] * 3, [0] * 3, [0] * 3, [0] * 3, [0] * 3, [0.02] * 3, 1.0,
-                          (82.1, 98.4, 121.0), 0.0796, 150.0, 0.0, 0.04)  # fmt: skip
+                          (82.1, 98.4, 121.0), 0.0796, gains.P, 0.0, 0.04)  # fmt: skip
     np.testing.assert_allclose(lr, lr_ref, rtol=1e-13)
 
 
@@ -336,6 +349,7 @@ def test_flight_software_in_hold_matches_reference(backend):
     n = 8
     sim = AttitudeSim(n, AttitudeConfig(backend=backend))
     gains = sim.config.gains
+    assert (gains.P, gains.Ki, sim.config.wheel_max_torque_N_m) == (30.0, 5.0, 0.4)  # the paper's (default)
     p = sim.satellite
     for _ in range(20):
         sigma_bn = rng.uniform(-1, 1, (n, 3)) * 0.8
@@ -354,9 +368,9 @@ def test_flight_software_in_hold_matches_reference(backend):
             np.testing.assert_allclose(sim.sigma_BR[s], sig_ref, rtol=1e-10, atol=1e-12)
             w, wp = ref_steering(sig_ref, gains.K1, gains.K3, gains.omega_max_rad_s)
             lr_ref, z_ref = ref_servo(omega[s], w, wp, [0] * 3, [0] * 3, wheel[s], z0[s], 1.0,
-                                      p.hub_inertia_B_kg_m2, p.wheel_spin_inertia_kg_m2, 150.0, 5.0, 0.04)  # fmt: skip
+                                      p.hub_inertia_B_kg_m2, p.wheel_spin_inertia_kg_m2, 30.0, 5.0, 0.04)  # fmt: skip
             np.testing.assert_allclose(lr[s], lr_ref, rtol=1e-9, atol=1e-11)
-            u_ref = ref_wheel_limits(lr_ref, wheel[s], 1.0, p.wheel_spin_inertia_kg_m2, 0.2, 6000 * RPM)
+            u_ref = ref_wheel_limits(lr_ref, wheel[s], 1.0, p.wheel_spin_inertia_kg_m2, 0.4, 6000 * RPM)
             np.testing.assert_allclose(u[s], u_ref, rtol=1e-9, atol=1e-11)
             np.testing.assert_allclose(sim._z_new[s], z_ref, rtol=1e-12, atol=1e-15)
 
@@ -441,33 +455,67 @@ def test_zero_order_hold_without_delay():
         np.testing.assert_allclose(sim.wheel_momentum_N_m_s - h0, u0 * 1.0, rtol=1e-10, atol=1e-14)
 
 
-def test_60_deg_slew_settles_within_rate_limit():
-    res = slew(SIGMA_60, (0, 0, 0), 600.0)
-    assert res.settle_time_s == pytest.approx(SETTLE_60_0RPM_S, abs=3.0)
+@pytest.mark.parametrize("profile", list(PROFILES))
+def test_60_deg_slew_settles_within_rate_limit(profile):
+    p = PROFILES[profile]
+    res = slew(SIGMA_60, (0, 0, 0), 600.0, config=attitude_config(profile))
+    assert res.settle_time_s == pytest.approx(p["settle_0rpm_s"], abs=0.5)
     assert res.settled_for_good_s == res.settle_time_s
-    assert np.max(np.abs(res.omega_BN_B)) <= 1.1 * OMEGA_MAX
+    assert np.max(np.abs(res.omega_BN_B)) <= 1.1 * p["omega_max"]
     assert res.error_deg[0] == pytest.approx(60.0, rel=1e-9)
     assert res.error_deg[-1] < 1e-6
     np.testing.assert_allclose(res.sigma_BN[-1], SIGMA_60, atol=1e-8)
-    # saturation dominates the start of a big slew: the wheels run at the 0.2 N m limit
-    assert np.max(np.abs(res.wheel_torque_N_m)) == pytest.approx(0.2, rel=1e-12)
-    assert np.all(np.abs(res.wheel_torque_N_m) <= 0.2)
+    # saturation dominates the start of a big slew: the wheels run at the torque limit
+    assert np.max(np.abs(res.wheel_torque_N_m)) == pytest.approx(p["u_max"], rel=1e-12)
+    assert np.all(np.abs(res.wheel_torque_N_m) <= p["u_max"])
 
 
-def test_steering_limits_each_axis_not_the_norm():
+def test_paper_profile_is_the_default():
+    assert AttitudeConfig() == attitude_config("paper")
+    res = slew(SIGMA_60, (1000, -1000, 500), 300.0)
+    assert res.settle_time_s == pytest.approx(PROFILES["paper"]["settle_loaded_s"], abs=0.5)
+
+
+@pytest.mark.parametrize("profile", list(PROFILES))
+def test_steering_limits_each_axis_not_the_norm(profile):
+    omega_max = PROFILES[profile]["omega_max"]
     e = np.array([1.0, 0.8, -0.6]) / np.linalg.norm([1.0, 0.8, -0.6])
-    res = slew(math.tan(math.radians(150.0) / 4.0) * e, (0, 0, 0), 900.0)
+    res = slew(math.tan(math.radians(150.0) / 4.0) * e, (0, 0, 0), 900.0, config=attitude_config(profile))
     assert np.isfinite(res.settle_time_s)
-    assert np.max(np.abs(res.omega_BN_B)) <= 1.1 * OMEGA_MAX
-    assert np.max(np.linalg.norm(res.omega_BN_B, axis=1)) > 1.2 * OMEGA_MAX
+    assert np.max(np.abs(res.omega_BN_B)) <= 1.1 * omega_max
+    assert np.max(np.linalg.norm(res.omega_BN_B, axis=1)) > 1.2 * omega_max
 
 
-def test_stored_wheel_momentum_slows_the_slew():
-    fast = slew(SIGMA_60, (0, 0, 0), 600.0)
-    slow = slew(SIGMA_60, (1000, -1000, 500), 600.0)
-    assert slow.settle_time_s == pytest.approx(SETTLE_60_LOADED_S, abs=5.0)
-    assert slow.settle_time_s > fast.settle_time_s + 20.0
-    assert np.max(np.abs(slow.omega_BN_B)) <= 1.1 * OMEGA_MAX
+@pytest.mark.parametrize("profile", list(PROFILES))
+def test_stored_wheel_momentum_slows_the_slew(profile):
+    p = PROFILES[profile]
+    cfg = attitude_config(profile)
+    fast = slew(SIGMA_60, (0, 0, 0), 600.0, config=cfg)
+    slow = slew(SIGMA_60, (1000, -1000, 500), 600.0, config=cfg)
+    assert slow.settle_time_s == pytest.approx(p["settle_loaded_s"], abs=0.5)
+    assert slow.settle_time_s >= fast.settle_time_s + 1.0
+    assert np.max(np.abs(slow.omega_BN_B)) <= 1.1 * p["omega_max"]
+
+
+def test_settled_needs_the_rate_error_within_its_tolerance():
+    """At an instant with the attitude error inside 0.01 MRP and the rate error outside 0.01 rad/s,
+    the paper profile is not settled (no image would be taken); without a rate requirement it is."""
+    sigma_rn = np.zeros(3)
+    omega = np.array([0.02, 0.0, 0.0])  # rad/s: |omega_BR| = 0.02 in HOLD (omega_RN = 0)
+    for rate_tol, expect in ((0.01, False), (math.inf, True), (0.03, True)):
+        sim = AttitudeSim(1, attitude_config("paper", settle_rate_tolerance_rad_s=rate_tol))
+        sim.reset(np.array([[0.001, 0.0, 0.0]]), omega[None], np.zeros((1, 3)))
+        sim.hold(0, sigma_rn)
+        assert sim.attitude_error_norm[0] <= 0.01
+        assert np.linalg.norm(sim.rate_error_B_rad_s[0]) == pytest.approx(0.02, rel=1e-12)
+        assert bool(sim.settled[0]) is expect
+        # and the stop condition of advance() agrees: at once when settled, later otherwise
+        assert (sim.advance(50, stop_when_settled=0) == 0) is expect
+    # the slew result applies the same rule: the first settled instant has both errors inside
+    res = slew(SIGMA_60, (1000, -1000, 500), 300.0)
+    k = int(np.flatnonzero(res.t_s == res.settle_time_s)[0])
+    assert res.error_norm_mrp[k] <= 0.01 and res.rate_error_norm_rad_s[k] <= 0.01
+    assert np.all(~((res.error_norm_mrp[:k] <= 0.01) & (res.rate_error_norm_rad_s[:k] <= 0.01)))
 
 
 def test_wheel_speed_limit_holds():
@@ -613,7 +661,9 @@ def test_accessors_and_momentum_bookkeeping():
     sim.hold(None, np.zeros((2, 3)))
     sim.advance(50)
     assert sim.t_s == 62.0 and sim.steps_since_reset == 50
-    np.testing.assert_allclose(sim.angular_momentum_eci_N_m_s, h0, rtol=1e-6, atol=1e-10)
+    # RK4 truncation at the 1 s step bounds the drift (2.3e-6 here with the paper's 0.4 N m wheels;
+    # it falls 16-64x per halving of the step, see the README's physics-step table)
+    np.testing.assert_allclose(sim.angular_momentum_eci_N_m_s, h0, rtol=5e-6, atol=1e-10)
     mujoco.mj_forward(sim.model, sim.data)
     mujoco.mj_subtreeVel(sim.model, sim.data)
     for s in range(2):
@@ -687,7 +737,11 @@ def test_config_validation(kwargs, field):
 
 def test_unstable_control_period_is_rejected():
     with pytest.raises(ValueError, match=r"P\*Tc/I_min = 2.19.*control_period_s < 1.09"):
-        AttitudeSim(1, AttitudeConfig(control_period_s=1.2, physics_step_s=0.6))
+        AttitudeSim(1, attitude_config("bsk-rl-defaults", control_period_s=1.2, physics_step_s=0.6))
+    # the paper's P = 30 allows up to 5.47 s
+    with pytest.raises(ValueError, match=r"P\*Tc/I_min = 2.19.*control_period_s < 5.47"):
+        AttitudeSim(1, AttitudeConfig(control_period_s=6.0, physics_step_s=1.0))
+    AttitudeSim(1, AttitudeConfig(control_period_s=5.0, physics_step_s=1.0))
 
 
 def test_state_and_pointing_validation(orbit1, orbit3):

@@ -388,7 +388,8 @@ def test_simultaneous_first_images_split_the_priority():
     # Two satellites 1e-6 deg apart (0.1 mm), both starting on nadir with still wheels: they fly the
     # same attitude, scan the same targets and, imaging the same target, take it at the same instant.
     cfg = EnvConfig(constellation="string", n_satellites=2, string_spacing_deg=1e-6, target_rate_per_hour=1e5,
-                    episode_orbits=0.1, comm="none", initial_attitude="nadir", initial_wheel_speed_max_rpm=0.0)
+                    episode_orbits=0.1, comm="none", initial_attitude="nadir", initial_wheel_speed_max_rpm=0.0,
+                    randomize_geometry=False)  # a scene known to offer a shared target within 0.1 orbit
     env = TipCueParallelEnv(cfg)
     obs, infos = env.reset(seed=2)
     obs, rew, term, trunc, infos = env.step({"sat_0": SCAN, "sat_1": SCAN})

@@ -167,7 +167,7 @@ def _reference_upcoming(sim, s):
 
 @pytest.mark.parametrize("comm", ["free", "none"])
 def test_oracle_mode_every_appeared_target_is_known_to_every_satellite(comm):
-    env = tipcue.parallel_env(n_satellites=3, target_rate_per_hour=3000.0, episode_orbits=0.5, knowledge="oracle",
+    env = tipcue.parallel_env(n_satellites=3, target_rate_per_hour=3000.0, episode_orbits=0.7, knowledge="oracle",
                               comm=comm)
     obs, infos = env.reset(seed=7)
     sim = env.sim

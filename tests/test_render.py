@@ -166,7 +166,7 @@ def test_boresight_camera_centres_the_target_once_settled(movie, renderer):
     # movie's last frame).
     offset_deg, mask = _target_centroid_offset_deg(renderer, 160, 120)
     assert mask.sum() > 30
-    assert offset_deg < 0.35, offset_deg
+    assert offset_deg < 0.5, offset_deg  # 4 px of the 160 px, 20 deg picture
     assert abs(offset_deg - movie.error_deg[-1]) < 0.25
     # In the RGB frame those pixels show the marker in the imaging satellite's colour (brightened).
     shown = movie.frames[-1][mask].astype(float).mean(axis=0)

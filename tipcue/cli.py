@@ -6,6 +6,7 @@ import argparse
 import sys
 
 from . import __version__
+from .argtypes import add_env_arguments, env_overrides
 from .argtypes import positive_float as _positive_float
 from .argtypes import positive_int as _positive_int
 
@@ -14,7 +15,8 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     from .demo import run_demo
 
     run_demo(args.constellation, args.sats, args.orbits, as_json=args.json, episode_orbits=args.episode_orbits,
-             rate_per_hour=args.rate, picture=None if args.no_picture else args.picture)
+             rate_per_hour=args.rate, picture=None if args.no_picture else args.picture,
+             env_options=env_overrides(args))
     return 0
 
 
@@ -30,6 +32,7 @@ def _cmd_rollout(args: argparse.Namespace) -> int:
         comm_range_km=args.comm_range_km,
         episode_orbits=args.orbits,
         seed=args.seed,
+        **env_overrides(args),
     )
     rollout(config, args.policy, args.seed, progress=not args.no_progress, log_json=args.log_json,
             log_csv=args.log_csv, as_json=args.json)
@@ -113,6 +116,7 @@ def build_parser() -> argparse.ArgumentParser:
                       help="where to draw the constellation at the end of the greedy episode (PNG)")
     demo.add_argument("--no-picture", action="store_true", help="draw no picture")
     demo.add_argument("--json", action="store_true", help="print the facts as one JSON line")
+    add_env_arguments(demo)
     demo.set_defaults(func=_cmd_demo)
 
     ro = sub.add_parser(
@@ -136,6 +140,7 @@ def build_parser() -> argparse.ArgumentParser:
     ro.add_argument("--log-csv", metavar="DIR", help="save the event log as CSV files in DIR")
     ro.add_argument("--json", action="store_true", help="print the metrics as one JSON line")
     ro.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_env_arguments(ro)
     ro.set_defaults(func=_cmd_rollout)
 
     rd = sub.add_parser(

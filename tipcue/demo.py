@@ -97,17 +97,18 @@ def print_facts(facts: dict) -> None:
 
 
 def demo_episode(constellation: str, n_satellites: int, n_orbits: float, rate_per_hour: float, seed: int = 0,
-                 picture: str | None = None) -> dict:
+                 picture: str | None = None, env_options: dict | None = None) -> dict:
     """A short episode of the greedy and the random policy on the same seed; their metrics.
 
     With ``picture``, the constellation at the end of the greedy episode is drawn there (PNG).
+    ``env_options``: further :class:`tipcue.EnvConfig` fields (attitude profile and settings...).
     """
     from .env import EnvConfig, TipCueParallelEnv
     from .policies import make_policy
     from .rollout import run_episode
 
     config = EnvConfig(constellation=constellation, n_satellites=n_satellites, target_rate_per_hour=rate_per_hour,
-                       episode_orbits=n_orbits, seed=seed)
+                       episode_orbits=n_orbits, seed=seed, **(env_options or {}))
     env = TipCueParallelEnv(config)
     out = {"greedy": run_episode(env, make_policy("greedy", config.n_obs_targets, seed=seed), seed=seed)}
     if picture:
@@ -119,10 +120,12 @@ def demo_episode(constellation: str, n_satellites: int, n_orbits: float, rate_pe
 
 
 def run_demo(constellation: str = "ring", n_satellites: int = 6, n_orbits: float = 3.0, as_json: bool = False,
-             episode_orbits: float = 2.0, rate_per_hour: float = 1000.0, picture: str | None = None) -> dict:
+             episode_orbits: float = 2.0, rate_per_hour: float = 1000.0, picture: str | None = None,
+             env_options: dict | None = None) -> dict:
     facts = ground_track_facts(build_constellation(constellation, n_satellites), n_orbits)
     episodes = (
-        demo_episode(constellation, n_satellites, episode_orbits, rate_per_hour, picture=picture)
+        demo_episode(constellation, n_satellites, episode_orbits, rate_per_hour, picture=picture,
+                     env_options=env_options)
         if episode_orbits > 0 else {}
     )
     if as_json:

@@ -22,7 +22,6 @@ Training stays in this process; each remote collector steps one env and sends it
 from __future__ import annotations
 
 import argparse
-import ast
 import dataclasses
 import json
 import sys
@@ -31,6 +30,7 @@ from typing import Any, get_args
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # run from a checkout
 
+from tipcue.argtypes import key_value  # noqa: E402
 from tipcue.rl.config import PRESETS, PPOConfig, config_from_dict, config_to_dict  # noqa: E402
 
 
@@ -43,17 +43,6 @@ def _none_or(conv):
 
 def _ints(s: str) -> tuple[int, ...]:
     return tuple(int(x) for x in s.replace(" ", "").split(",") if x)
-
-
-def _kv(s: str) -> tuple[str, Any]:
-    if "=" not in s:
-        raise argparse.ArgumentTypeError(f"expected KEY=VALUE, got {s!r}")
-    k, v = s.split("=", 1)
-    try:
-        val = ast.literal_eval(v)
-    except (ValueError, SyntaxError):
-        val = v
-    return k.strip(), val
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -78,7 +67,7 @@ def build_parser() -> argparse.ArgumentParser:
         default = getattr(defaults, f.name)
         kw: dict[str, Any] = dict(dest=f.name, default=argparse.SUPPRESS, help=f"{help_} (default: {default})")
         if f.name == "env_options":
-            p.add_argument(flag.rstrip("s"), action="append", type=_kv, metavar="KEY=VALUE", **kw)
+            p.add_argument(flag.rstrip("s"), action="append", type=key_value, metavar="KEY=VALUE", **kw)
             continue
         typ = f.type if not isinstance(f.type, str) else eval(f.type, {"tuple": tuple})  # noqa: S307
         base = [t for t in get_args(typ) if t is not type(None)] or [typ]

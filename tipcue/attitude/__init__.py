@@ -5,6 +5,8 @@
 * :class:`AttitudeSim`: steps all satellites with MRP steering + full nonlinear rate servo,
   wheel torque and speed limits, per-satellite pointing modes (:class:`PointingMode`: nadir,
   ground target, inertial hold), attitude/rate errors and the ``settled`` flag.
+* :func:`attitude_config`: the named flight-software profiles (``"paper"``, the default, and
+  ``"bsk-rl-defaults"``) with flat overrides (:data:`ATTITUDE_FIELDS`).
 * :func:`slew`: one satellite from rest to a fixed inertial attitude, for slew studies and rendering.
 
 Knows nothing of targets' meaning, instruments or RL; uses :mod:`tipcue.orbit` for orbits.
@@ -31,6 +33,7 @@ from .sim import (
     Trajectory,
     random_initial_state,
 )
+from .profiles import ATTITUDE_FIELDS, ATTITUDE_PROFILES, DEFAULT_PROFILE, attitude_config, flat_attitude_settings
 from .slew import SlewResult, slew
 
 __all__ = [
@@ -61,6 +64,11 @@ __all__ = [
     "AttitudeSim",
     "Trajectory",
     "random_initial_state",
+    "ATTITUDE_FIELDS",
+    "ATTITUDE_PROFILES",
+    "DEFAULT_PROFILE",
+    "attitude_config",
+    "flat_attitude_settings",
     "SlewResult",
     "slew",
 ]

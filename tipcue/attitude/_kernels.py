@@ -54,7 +54,8 @@ except ImportError:  # pragma: no cover - exercised only where numba is absent
 # params indices
 P_K1, P_K3, P_OMEGA_MAX, P_P, P_KI, P_INT_LIMIT, P_FEEDFORWARD, P_DT = range(8)
 P_IX, P_IY, P_IZ, P_JS, P_U_MAX, P_OMEGA_W_MAX, P_SETTLE_TOL, P_DIVERGE_RATE = range(8, 16)
-N_PARAMS = 16
+P_SETTLE_RATE_TOL = 16  # rate-error norm tolerance of ``settled`` [rad/s]; inf: no rate requirement
+N_PARAMS = 17
 
 # out columns
 O_SIGMA_BR = 0  # 3
@@ -64,7 +65,7 @@ O_BORESIGHT_N = 7  # 3
 O_U = 10  # 3: motor torque command applied over the next control period [N m]
 O_LR = 13  # 3: required torque L_r before limits [N m]
 O_OMEGA_RN_B = 16  # 3
-O_SETTLED = 19
+O_SETTLED = 19  # |sigma_BR| <= P_SETTLE_TOL and |omega_BR| <= P_SETTLE_RATE_TOL
 N_OUT = 20
 
 # recorded columns (per step and satellite)
@@ -75,7 +76,8 @@ R_ERR_NORM = 9
 R_BORESIGHT_N = 10  # 3
 R_U = 13  # 3
 R_SIGMA_BR = 16  # 3
-N_REC = 19
+R_OMEGA_BR = 19  # 3: rate error omega_BN - omega_RN, body frame [rad/s]
+N_REC = 22
 
 MODE_NADIR = int(PointingMode.NADIR)
 MODE_TARGET = int(PointingMode.TARGET)
@@ -154,7 +156,8 @@ def evaluate_numpy(qpos, qvel, ctrl, ref_row, modes, hold_sigma_RN, z, z_new, ou
     out[:, O_U : O_U + 3] = u
     out[:, O_LR : O_LR + 3] = lr
     out[:, O_OMEGA_RN_B : O_OMEGA_RN_B + 3] = omega_rn
-    out[:, O_SETTLED] = err <= params[P_SETTLE_TOL]
+    rate_err = np.linalg.norm(omega - omega_rn, axis=1)
+    out[:, O_SETTLED] = (err <= params[P_SETTLE_TOL]) & (rate_err <= params[P_SETTLE_RATE_TOL])
     return STATUS_OK
 
 
@@ -172,6 +175,7 @@ def record_numpy(rec, k, qpos, qvel, out):
     row[:, R_BORESIGHT_N : R_BORESIGHT_N + 3] = out[:, O_BORESIGHT_N : O_BORESIGHT_N + 3]
     row[:, R_U : R_U + 3] = out[:, O_U : O_U + 3]
     row[:, R_SIGMA_BR : R_SIGMA_BR + 3] = out[:, O_SIGMA_BR : O_SIGMA_BR + 3]
+    row[:, R_OMEGA_BR : R_OMEGA_BR + 3] = out[:, O_OMEGA_BR : O_OMEGA_BR + 3]
 
 
 def stop_met(out, stop_mask, stop_mode) -> bool:
@@ -304,6 +308,7 @@ def _evaluate_scalar(qpos, qvel, ctrl, t, theta, eph, eph_h, modes, target_ecef,
     u_max = params[P_U_MAX]
     w_max = params[P_OMEGA_W_MAX]
     tol = params[P_SETTLE_TOL]
+    rate_tol = params[P_SETTLE_RATE_TOL]
     rate_bad = params[P_DIVERGE_RATE]
     inertia = np.empty(3)
     rv = np.empty(6)
@@ -469,6 +474,7 @@ def _evaluate_scalar(qpos, qvel, ctrl, t, theta, eph, eph_h, modes, target_ecef,
         v[1] = wastp[1] + dwrn[1] - (omega[2] * wrn[0] - omega[0] * wrn[2])
         v[2] = wastp[2] + dwrn[2] - (omega[0] * wrn[1] - omega[1] * wrn[0])
         err2 = 0.0
+        rate2 = 0.0
         for i in range(3):
             lr[i] -= inertia[i] * v[i]
             # wheel limits: torque, then the predictive speed limit
@@ -483,12 +489,13 @@ def _evaluate_scalar(qpos, qvel, ctrl, t, theta, eph, eph_h, modes, target_ecef,
             out[s, O_OMEGA_BR + i] = omega[i] - wrn[i]
             out[s, O_OMEGA_RN_B + i] = wrn[i]
             err2 += sig[i] * sig[i]
+            rate2 += (omega[i] - wrn[i]) * (omega[i] - wrn[i])
         err = math.sqrt(err2)
         out[s, O_ERR_NORM] = err
         out[s, O_BORESIGHT_N] = r02
         out[s, O_BORESIGHT_N + 1] = r12
         out[s, O_BORESIGHT_N + 2] = r22
-        out[s, O_SETTLED] = 1.0 if err <= tol else 0.0
+        out[s, O_SETTLED] = 1.0 if (err <= tol and math.sqrt(rate2) <= rate_tol) else 0.0
     return STATUS_OK
 
 
@@ -512,6 +519,7 @@ def _record_scalar(rec, k, qpos, qvel, out):
             rec[k, s, R_BORESIGHT_N + i] = out[s, O_BORESIGHT_N + i]
             rec[k, s, R_U + i] = out[s, O_U + i]
             rec[k, s, R_SIGMA_BR + i] = out[s, O_SIGMA_BR + i]
+            rec[k, s, R_OMEGA_BR + i] = out[s, O_OMEGA_BR + i]
         rec[k, s, R_ERR_NORM] = out[s, O_ERR_NORM]
 
 

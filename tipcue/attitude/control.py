@@ -2,7 +2,7 @@
 
 The laws are Basilisk's ``mrpSteering`` (outer loop) and ``rateServoFullNonlinear`` (inner loop),
 from Schaub & Piggott, "Speed-constrained three-axes attitude control using kinematic steering",
-Acta Astronautica 147 (2018), with BSK-RL 1.3.8's gains, followed by ``rwMotorTorque``'s mapping
+Acta Astronautica 147 (2018), with the paper's gains (:class:`ControllerGains`), followed by ``rwMotorTorque``'s mapping
 onto three reaction wheels on the body axes and the wheels' torque and speed limits.
 
 Outer loop (kinematic steering), per body axis i, from the attitude error ``sigma_BR``::
@@ -48,9 +48,20 @@ def _positive(name: str, value, allow_zero: bool = False) -> float:
     return float(value)
 
 
+#: BSK-RL's derivation of the rate servo's integral limit from its gain
+#: (``sim/fsw.py``, ``setup_mrp_steering_rwa``: ``integralLimit = 2 / Ki * 0.1``) [rad].
+def bsk_rl_integral_limit(Ki: float) -> float:
+    return 2.0 / Ki * 0.1
+
+
 @dataclasses.dataclass(frozen=True)
 class ControllerGains:
-    """MRP steering + full nonlinear rate servo gains (BSK-RL 1.3.8 defaults).
+    """MRP steering + full nonlinear rate servo gains; defaults: the paper's (reference [11]'s).
+
+    The paper's reference [11] (and BSK-RL's multi-agent example by the same author) sets
+    ``omega_max = 0.087`` rad/s and ``servo_P = 150 / 5 = 30``; K1, K3 and Ki are BSK-RL 1.3.8's
+    defaults. BSK-RL's own defaults (``omega_max`` 3 deg/s, ``P`` 150) are the
+    ``"bsk-rl-defaults"`` profile (:func:`tipcue.attitude.attitude_config`).
 
     Attributes
     ----------
@@ -59,13 +70,14 @@ class ControllerGains:
     K3 : float
         Cubic steering gain [rad/s per MRP^3], >= 0.
     omega_max_rad_s : float
-        Steering rate limit per body axis [rad/s], > 0 (default 3 deg/s).
+        Steering rate limit per body axis [rad/s], > 0 (paper: 0.087, about 5 deg/s).
     P : float
-        Rate-servo proportional gain [N m s], > 0.
+        Rate-servo proportional gain [N m s], > 0 (paper: 30).
     Ki : float
         Rate-servo integral gain [N m], >= 0 (0 turns the integral off, as Basilisk's Ki <= 0).
-    integral_limit : float
-        Per-axis limit of the integrated rate error ``z`` [rad], > 0 (BSK-RL: 2 / Ki * 0.1).
+    integral_limit : float or None
+        Per-axis limit of the integrated rate error ``z`` [rad], > 0; ``None`` (default): BSK-RL's
+        ``2 / Ki * 0.1`` (0.04 at Ki = 5; unused when Ki = 0).
     feedforward : bool
         Use the outer loop's feed-forward ``omega'_B*R`` (BSK-RL: ``ignoreOuterLoopFeedforward =
         False``).
@@ -73,10 +85,10 @@ class ControllerGains:
 
     K1: float = 0.25
     K3: float = 3.0
-    omega_max_rad_s: float = math.radians(3.0)
-    P: float = 150.0
+    omega_max_rad_s: float = 0.087
+    P: float = 30.0
     Ki: float = 5.0
-    integral_limit: float = 0.04
+    integral_limit: float | None = None
     feedforward: bool = True
 
     def __post_init__(self):
@@ -85,6 +97,9 @@ class ControllerGains:
         _positive("ControllerGains.omega_max_rad_s", self.omega_max_rad_s)
         _positive("ControllerGains.P", self.P)
         _positive("ControllerGains.Ki", self.Ki, allow_zero=True)
+        if self.integral_limit is None:
+            derived = bsk_rl_integral_limit(self.Ki) if self.Ki > 0.0 else 1.0
+            object.__setattr__(self, "integral_limit", float(derived))
         _positive("ControllerGains.integral_limit", self.integral_limit)
         if not isinstance(self.feedforward, bool):
             raise ValueError(f"ControllerGains.feedforward must be a bool, got {self.feedforward!r}")

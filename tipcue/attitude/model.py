@@ -84,7 +84,7 @@ def build_model(
     n_satellites: int,
     *,
     physics_step_s: float = 1.0,
-    wheel_max_torque_N_m: float = 0.2,
+    wheel_max_torque_N_m: float = 0.4,
     visual: bool = False,
     xml_path: str | Path | None = None,
 ) -> mujoco.MjModel:
@@ -97,7 +97,8 @@ def build_model(
     physics_step_s : float
         MuJoCo time step [s] (RK4), > 0.
     wheel_max_torque_N_m : float
-        The wheels' physical torque limit, written to each motor's ``ctrlrange`` [N m], > 0.
+        The wheels' physical torque limit, written to each motor's ``ctrlrange`` [N m], > 0 (default
+        the paper's 0.4; BSK-RL's default is 0.2).
     visual : bool
         Keep geoms, sites, cameras and materials (for rendering). The state layout is the same.
     xml_path : path, optional

@@ -11,7 +11,9 @@ software computes at ``t`` against the references in force.
 Pointing modes (per satellite, settable between steps; see :mod:`tipcue.attitude.pointing`):
 ``NADIR`` and ``TARGET`` (two-axis boresight pointing, with the reference rate) and ``HOLD`` (a fixed
 inertial attitude). ``settled`` means ``|sigma_BR| <= settle_tolerance_mrp`` (default 0.01, i.e. the
-boresight within 2.29 deg of the desired direction in the two-axis modes).
+boresight within 2.29 deg of the desired direction in the two-axis modes) and
+``|omega_BR| = |omega_BN - omega_RN| <= settle_rate_tolerance_rad_s`` (default 0.01 rad/s; ``inf``
+drops the rate requirement, as BSK-RL's default ``imageRateErrorRequirement=None``).
 
 Orbit
 -----
@@ -69,6 +71,9 @@ def _finite_real(name: str, value, low: float, high: float, unit: str, low_open:
 class AttitudeConfig:
     """Flight software and integration settings (validated at construction).
 
+    The defaults are the paper's profile (``attitude_config("paper")``); ``attitude_config(
+    "bsk-rl-defaults")`` gives BSK-RL 1.3.8's own satellite defaults.
+
     Attributes
     ----------
     control_period_s : float
@@ -79,9 +84,15 @@ class AttitudeConfig:
     gains : ControllerGains
         MRP steering and rate-servo gains.
     settle_tolerance_mrp : float
-        ``settled`` when ``|sigma_BR| <=`` this, in (0, 1] (0.01: 2.29 deg).
+        ``settled`` needs ``|sigma_BR| <=`` this, in (0, 1] (0.01: 2.29 deg; BSK-RL's
+        ``imageAttErrorRequirement``).
+    settle_rate_tolerance_rad_s : float
+        ``settled`` also needs the rate error norm ``|omega_BN - omega_RN| <=`` this [rad/s], in
+        (0, inf]; ``math.inf`` drops the requirement (BSK-RL's ``imageRateErrorRequirement``: the
+        paper's reference [11] sets 0.01, BSK-RL's default is none).
     wheel_max_torque_N_m : float
-        Wheel motor torque limit [N m], > 0 (also the MuJoCo motors' ``ctrlrange``).
+        Wheel motor torque limit [N m], > 0 (BSK-RL's ``u_max``; also the MuJoCo motors'
+        ``ctrlrange``; the paper: 0.4, BSK-RL's default 0.2).
     wheel_max_speed_rpm : float
         Wheel speed limit enforced by the flight software [rpm], > 0.
     fsw_inertia_B_kg_m2 : tuple of 3 floats or None
@@ -98,7 +109,8 @@ class AttitudeConfig:
     physics_step_s: float = 1.0
     gains: ControllerGains = dataclasses.field(default_factory=ControllerGains)
     settle_tolerance_mrp: float = 0.01
-    wheel_max_torque_N_m: float = 0.2
+    settle_rate_tolerance_rad_s: float = 0.01
+    wheel_max_torque_N_m: float = 0.4
     wheel_max_speed_rpm: float = 6000.0
     fsw_inertia_B_kg_m2: tuple[float, float, float] | None = None
     backend: str = "auto"
@@ -115,6 +127,12 @@ class AttitudeConfig:
         if not isinstance(self.gains, ControllerGains):
             raise ValueError(f"AttitudeConfig.gains must be a ControllerGains, got {type(self.gains).__name__}")
         _finite_real("AttitudeConfig.settle_tolerance_mrp", self.settle_tolerance_mrp, 0.0, 1.0, "", low_open=True)
+        rate_tol = self.settle_rate_tolerance_rad_s
+        if not (rate_tol == math.inf):
+            _finite_real(
+                "AttitudeConfig.settle_rate_tolerance_rad_s (or math.inf: no rate requirement)",
+                rate_tol, 0.0, 10.0, "rad/s", low_open=True,
+            )
         _finite_real("AttitudeConfig.wheel_max_torque_N_m", self.wheel_max_torque_N_m, 0.0, 100.0, "N m", low_open=True)
         _finite_real("AttitudeConfig.wheel_max_speed_rpm", self.wheel_max_speed_rpm, 0.0, 1e5, "rpm", low_open=True)
         if self.fsw_inertia_B_kg_m2 is not None:
@@ -173,6 +191,7 @@ class Trajectory:
     wheel_speed_rad_s: np.ndarray  # [K, S, 3] relative to the bus
     attitude_error_norm: np.ndarray  # [K, S] |sigma_BR|
     sigma_BR: np.ndarray  # [K, S, 3]
+    rate_error_B_rad_s: np.ndarray  # [K, S, 3] omega_BN - omega_RN
     boresight_eci: np.ndarray  # [K, S, 3] unit
     wheel_torque_N_m: np.ndarray  # [K, S, 3]
 
@@ -242,11 +261,7 @@ class AttitudeSim:
         self.fsw_inertia_B_kg_m2 = np.asarray(inertia, dtype=float)
         cfg.check_stability(self.fsw_inertia_B_kg_m2)
 
-        if ephemeris is not None:
-            if not isinstance(ephemeris, Ephemeris):
-                raise ValueError(f"ephemeris must be a tipcue.orbit.Ephemeris, got {type(ephemeris).__name__}")
-            if ephemeris.n_satellites != n:
-                raise ValueError(f"the ephemeris holds {ephemeris.n_satellites} satellites, the simulation {n}")
+        self._check_ephemeris(ephemeris)
         self.ephemeris = ephemeris
         if theta0_rad is None:
             theta0_rad = earth_rotation_angle_rad(DEFAULT_EPOCH_UTC)
@@ -265,6 +280,7 @@ class AttitudeSim:
         params[K.P_U_MAX] = cfg.wheel_max_torque_N_m
         params[K.P_OMEGA_W_MAX] = cfg.wheel_max_speed_rad_s
         params[K.P_SETTLE_TOL] = cfg.settle_tolerance_mrp
+        params[K.P_SETTLE_RATE_TOL] = cfg.settle_rate_tolerance_rad_s
         params[K.P_DIVERGE_RATE] = DIVERGED_BODY_RATE_RAD_S
         self._params = params
 
@@ -281,13 +297,37 @@ class AttitudeSim:
         self._out = np.zeros((n, K.N_OUT))
         self._no_rec = np.zeros((0, n, K.N_REC))
         self._no_stop = np.zeros(n, dtype=np.bool_)
+        self._stack_ephemeris()
+        self.reset(np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3)))
+
+    def _check_ephemeris(self, ephemeris) -> None:
+        if ephemeris is None:
+            return
+        if not isinstance(ephemeris, Ephemeris):
+            raise ValueError(f"ephemeris must be a tipcue.orbit.Ephemeris, got {type(ephemeris).__name__}")
+        if ephemeris.n_satellites != self.n_satellites:
+            raise ValueError(f"the ephemeris holds {ephemeris.n_satellites} satellites, the simulation {self.n_satellites}")
+
+    def _stack_ephemeris(self) -> None:
+        ephemeris = self.ephemeris
         if ephemeris is not None:  # the grid stacked [3, K, S, 3] for the compiled interpolation
             self._eph = np.stack([ephemeris.r_eci_m, ephemeris.v_eci_m_s, ephemeris.a_eci_m_s2]).astype(float)
             self._eph_step_s = float(ephemeris.step_s)
         else:  # never read: every satellite stays in HOLD
-            self._eph = np.zeros((3, 2, n, 3))
+            self._eph = np.zeros((3, 2, self.n_satellites, 3))
             self._eph_step_s = 1.0
-        self.reset(np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3)))
+
+    def set_orbit(self, ephemeris: Ephemeris, theta0_rad: float) -> None:
+        """Use a new orbit (ephemeris, Earth rotation angle at t = 0) from the next :meth:`reset` on
+        (an episode with another epoch or placement); the MuJoCo model is kept."""
+        if ephemeris is None:
+            raise ValueError("set_orbit needs an ephemeris")
+        self._check_ephemeris(ephemeris)
+        theta0 = _finite_real("theta0_rad", theta0_rad, -1e6, 1e6, "rad")
+        self.ephemeris = ephemeris
+        self.theta0_rad = theta0
+        self._stack_ephemeris()
+        self._fresh = False
 
     # ------------------------------------------------------------------ state
     def reset(self, sigma_BN, omega_BN_B, wheel_speed_rad_s, t_s: float = 0.0) -> None:
@@ -492,6 +532,7 @@ class AttitudeSim:
             wheel_speed_rad_s=rec[:, :, K.R_WHEEL : K.R_WHEEL + 3].copy(),
             attitude_error_norm=rec[:, :, K.R_ERR_NORM].copy(),
             sigma_BR=rec[:, :, K.R_SIGMA_BR : K.R_SIGMA_BR + 3].copy(),
+            rate_error_B_rad_s=rec[:, :, K.R_OMEGA_BR : K.R_OMEGA_BR + 3].copy(),
             boresight_eci=rec[:, :, K.R_BORESIGHT_N : K.R_BORESIGHT_N + 3].copy(),
             wheel_torque_N_m=rec[:, :, K.R_U : K.R_U + 3].copy(),
         )
@@ -695,7 +736,8 @@ class AttitudeSim:
 
     @property
     def settled(self) -> np.ndarray:
-        """``|sigma_BR| <= settle_tolerance_mrp`` [S] (bool) at the current time."""
+        """``|sigma_BR| <= settle_tolerance_mrp`` and ``|omega_BR| <= settle_rate_tolerance_rad_s``
+        [S] (bool) at the current time."""
         self._refresh()
         return self._out[:, K.O_SETTLED] > 0.5
 

@@ -24,21 +24,30 @@ class SlewResult:
     wheel_speed_rad_s: np.ndarray  # [K, 3]
     error_deg: np.ndarray  # [K]
     error_norm_mrp: np.ndarray  # [K]
+    rate_error_norm_rad_s: np.ndarray  # [K] |omega_BR| (the reference is inertial: |omega_BN|)
     wheel_torque_N_m: np.ndarray  # [K, 3], applied from each instant on
     settle_tolerance_mrp: float
+    settle_rate_tolerance_rad_s: float
+
+    @property
+    def settled(self) -> np.ndarray:
+        """[K] bool: attitude error and rate error both within their tolerances (the flight
+        software's ``settled``: an image would be taken)."""
+        return (self.error_norm_mrp <= self.settle_tolerance_mrp) & (
+            self.rate_error_norm_rad_s <= self.settle_rate_tolerance_rad_s
+        )
 
     @property
     def settle_time_s(self) -> float:
-        """First instant with ``|sigma_BR| <= settle_tolerance_mrp`` (when an image would be taken);
-        NaN if never."""
-        hit = np.flatnonzero(self.error_norm_mrp <= self.settle_tolerance_mrp)
+        """First instant at which the satellite is :attr:`settled`; NaN if never."""
+        hit = np.flatnonzero(self.settled)
         return float(self.t_s[hit[0]]) if hit.size else math.nan
 
     @property
     def settled_for_good_s(self) -> float:
-        """Instant after which the error stays within the tolerance to the end; NaN if it is not
-        within it at the end."""
-        outside = np.flatnonzero(self.error_norm_mrp > self.settle_tolerance_mrp)
+        """Instant after which it stays :attr:`settled` to the end; NaN if it is not settled at
+        the end."""
+        outside = np.flatnonzero(~self.settled)
         if outside.size == 0:
             return float(self.t_s[0])
         if outside[-1] == self.t_s.size - 1:
@@ -65,7 +74,8 @@ def slew(
     duration_s : float
         Length of the run [s], a positive multiple of the control period.
     config : AttitudeConfig, optional
-        Flight software settings (defaults: BSK-RL's gains, Tc = 1 s).
+        Flight software settings (default: the paper's profile, ``attitude_config("paper")``;
+        ``attitude_config("bsk-rl-defaults")`` for BSK-RL's own gains), Tc = 1 s.
 
     The flight software runs in ``HOLD`` of ``sigma_RN`` (three-axis pointing) from t = 0.
     """
@@ -92,6 +102,8 @@ def slew(
         wheel_speed_rad_s=traj.wheel_speed_rad_s[:, 0],
         error_deg=np.degrees(4.0 * np.arctan(err)),
         error_norm_mrp=err,
+        rate_error_norm_rad_s=np.linalg.norm(traj.rate_error_B_rad_s[:, 0], axis=1),
         wheel_torque_N_m=traj.wheel_torque_N_m[:, 0],
         settle_tolerance_mrp=cfg.settle_tolerance_mrp,
+        settle_rate_tolerance_rad_s=cfg.settle_rate_tolerance_rad_s,
     )

@@ -9,6 +9,7 @@ import sys
 import time
 from pathlib import Path
 
+from ..argtypes import add_env_arguments, env_overrides
 from ..argtypes import positive_int as _positive_int
 from .grid import COMMS, CONSTELLATIONS, Grid, paper_grid, quick_grid
 
@@ -21,7 +22,7 @@ and an episode's metrics are identical when rerun with its seed. Then the paper'
 
 Grids: the default is the paper's (4 baselines x ring|string x S in 1,2,3,6,12,24,36 x rate in
 100,250,500,1000 x free|none x seeds 0,1,2, 15-orbit episodes: 1344 episodes, many hours on 2 cores);
---quick is S in 1,2,6,12 x rate in 250,1000 x one seed (0), 3-orbit episodes, plus one 15-orbit
+--quick is S in 1,2,6,12 x rate in 500,1000 x one seed (0), 3-orbit episodes, plus one 15-orbit
 Ring-6 @ 1000/h episode of the --focus policy for Figures 8 and 9 (129 episodes, a few minutes on 2
 cores). Any axis option below replaces that axis of the chosen grid."""
 
@@ -41,6 +42,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--no-focus", action="store_true",
                    help="without the 15-orbit Ring-6 @ 1000/h episodes added for Figures 8 and 9")
     g.add_argument("--list", action="store_true", help="print the grid and how much of it is done, run nothing")
+    add_env_arguments(g)
     r = p.add_argument_group("running")
     r.add_argument("--out", metavar="DIR", help="results directory (default out/bench-quick or out/bench-paper; out/ is git-ignored)")
     r.add_argument("--jobs", type=_positive_int, default=None, help="worker processes (default: CPU count)")
@@ -72,10 +74,14 @@ def grid_from_args(args) -> Grid:
         over["seeds"] = tuple(range(args.seeds))
     if args.orbits is not None:
         over["episode_orbits"] = args.orbits
+    env_options = env_overrides(args)
+    if env_options:
+        over["env_options"] = env_options
     focus = ()
     if not args.no_focus and base.focus:  # the Figure 8/9 episodes, of the report's focus policy
         seeds = over.get("seeds", (0,))
-        focus = tuple(dataclasses.replace(f, policies=(args.focus,), seeds=seeds) for f in base.focus)
+        focus = tuple(dataclasses.replace(f, policies=(args.focus,), seeds=seeds, env_options=env_options)
+                      for f in base.focus)
     if over or focus != base.focus:
         return dataclasses.replace(base, focus=focus, name=base.name + ("" if not over else " (modified)"), **over)
     return base

@@ -36,6 +36,7 @@ class Cell:
     comm: str
     seed: int
     episode_orbits: float
+    env_options: tuple = ()  # further EnvConfig fields, ((name, value), ...) sorted by name
 
     def __post_init__(self):
         if self.constellation not in CONSTELLATIONS:
@@ -46,11 +47,13 @@ class Cell:
         object.__setattr__(self, "rate", float(self.rate))
         object.__setattr__(self, "seed", int(self.seed))
         object.__setattr__(self, "episode_orbits", float(self.episode_orbits))
+        object.__setattr__(self, "env_options", normalize_env_options(self.env_options))
 
     @property
     def cell_id(self) -> str:
+        extra = "".join(f"|{k}={v!r}" for k, v in self.env_options)
         return (f"{self.policy}|{self.constellation}-{self.n_satellites}|rate={self.rate:g}|comm={self.comm}"
-                f"|orbits={self.episode_orbits:g}|seed={self.seed}")
+                f"|orbits={self.episode_orbits:g}|seed={self.seed}{extra}")
 
     @property
     def file_stem(self) -> str:
@@ -61,7 +64,7 @@ class Cell:
         """The :class:`tipcue.EnvConfig` of the cell (with the policy's needs, e.g. oracle knowledge)."""
         cfg = EnvConfig(constellation=self.constellation, n_satellites=self.n_satellites,
                         target_rate_per_hour=self.rate, comm=self.comm, episode_orbits=self.episode_orbits,
-                        **extra)
+                        **{**dict(self.env_options), **extra})
         if ":" in self.policy:  # loaded policies tell their needs only once made (see runner)
             return cfg
         return config_for(self.policy, cfg)
@@ -71,6 +74,21 @@ class Cell:
         """A rough relative cost (for scheduling the longest cells first)."""
         heavy = 2.0 if self.policy in ("greedy", "scan-when-few", "oracle", "greedy-priority") else 1.0
         return self.episode_orbits * (0.3 + self.n_satellites) * (1.0 + self.rate / 1000.0) * heavy + 1.0
+
+
+_CELL_AXES = ("policy", "constellation", "n_satellites", "target_rate_per_hour", "comm", "episode_orbits", "seed")
+
+
+def normalize_env_options(options) -> tuple:
+    """``{name: value}`` or pairs -> sorted pairs; names must be EnvConfig fields other than the grid's axes."""
+    pairs = tuple(sorted(dict(options).items()))
+    known = {f.name for f in dataclasses.fields(EnvConfig)}
+    for name, _ in pairs:
+        if name not in known or name in _CELL_AXES:
+            raise ValueError(
+                f"benchmark env option {name!r} is not an EnvConfig field outside the grid's axes {_CELL_AXES}"
+            )
+    return pairs
 
 
 def _tuple(values, name, kind=float):
@@ -97,8 +115,10 @@ class Grid:
     episode_orbits: float = 15.0
     focus: tuple["Grid", ...] = ()
     name: str = "custom"
+    env_options: tuple = ()  # further EnvConfig fields of every cell, e.g. (("attitude_profile", "paper"),)
 
     def __post_init__(self):
+        object.__setattr__(self, "env_options", normalize_env_options(self.env_options))
         object.__setattr__(self, "policies", _tuple(self.policies, "policies", str))
         object.__setattr__(self, "constellations", _tuple(self.constellations, "constellations", str))
         object.__setattr__(self, "sats", _tuple(self.sats, "sats", int))
@@ -134,7 +154,7 @@ class Grid:
         out, seen = [], set()
         for p, c, s, r, m, seed in itertools.product(self.policies, self.constellations, self.sats, self.rates,
                                                      self.comms, self.seeds):
-            cell = Cell(p, c, s, r, m, seed, self.episode_orbits)
+            cell = Cell(p, c, s, r, m, seed, self.episode_orbits, self.env_options)
             if cell.cell_id not in seen:
                 seen.add(cell.cell_id)
                 out.append(cell)
@@ -152,9 +172,10 @@ class Grid:
         def axis(v):
             return ", ".join(f"{x:g}" if isinstance(x, float) else str(x) for x in v)
 
+        extra = "".join(f", {k}={v!r}" for k, v in self.env_options)
         lines = [f"{self.name}: {len(self)} episodes = policies [{axis(self.policies)}] x constellations "
                  f"[{axis(self.constellations)}] x S [{axis(self.sats)}] x rates [{axis(self.rates)}] /h x comm "
-                 f"[{axis(self.comms)}] x seeds [{axis(self.seeds)}], {self.episode_orbits:g}-orbit episodes"]
+                 f"[{axis(self.comms)}] x seeds [{axis(self.seeds)}], {self.episode_orbits:g}-orbit episodes{extra}"]
         for f in self.focus:
             lines.append(f"  + {f.describe()}")
         return "\n".join(lines)
@@ -173,9 +194,9 @@ def paper_grid(policies=BASELINES, seeds=(0, 1, 2)) -> Grid:
 
 
 def quick_grid(policies=BASELINES, focus_policies=("greedy",)) -> Grid:
-    """A few minutes on 2 cores: S in {1, 2, 6, 12} x rate in {250, 1000} x ring|string x comm free|none,
+    """A few minutes on 2 cores: S in {1, 2, 6, 12} x rate in {500, 1000} x ring|string x comm free|none,
     one seed (0), 3-orbit episodes; plus the 15-orbit Ring-6 @ 1000/h episode of ``focus_policies``
     (Figures 8 and 9): 4 x 2 x 4 x 2 x 2 + 1 = 129 episodes with the defaults."""
     focus = (focus_ring6(tuple(focus_policies)),) if focus_policies else ()
-    return Grid(policies=policies, sats=(1, 2, 6, 12), rates=(250.0, 1000.0), seeds=(0,), episode_orbits=3.0,
+    return Grid(policies=policies, sats=(1, 2, 6, 12), rates=(500.0, 1000.0), seeds=(0,), episode_orbits=3.0,
                 focus=focus, name="quick")

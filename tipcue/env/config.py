@@ -5,6 +5,8 @@ from __future__ import annotations
 import dataclasses
 import datetime as _dt
 
+from ..attitude.profiles import ATTITUDE_FIELDS, ATTITUDE_PROFILES, DEFAULT_PROFILE, attitude_config
+from ..attitude.sim import AttitudeConfig
 from ..checks import check_int, check_real
 from ..mission.comm import COMM_MODES, CommConfig
 from ..orbit import constellations as _constellations
@@ -16,6 +18,17 @@ KNOWLEDGE_MODES = ("scan", "oracle")
 INITIAL_ATTITUDES = ("random", "nadir")
 RENDER_MODES = (None, "rgb_array")
 DEFAULT_INCLINATION_DEG = {"ring": 90.0, "string": 60.0, "walker": 53.0}
+
+
+def control_steps(seconds: float, control_period_s: float, name: str) -> int:
+    """``seconds`` as a whole number of control periods, or a ``ValueError`` naming the field."""
+    k = round(seconds / control_period_s)
+    if abs(k * control_period_s - seconds) > 1e-9:
+        raise ValueError(
+            f"EnvConfig.{name} = {seconds} s must be a multiple of the control period {control_period_s} s "
+            "(EnvConfig.control_period_s)"
+        )
+    return int(k)
 
 
 def _real(value, name, *args, **kwargs):
@@ -33,6 +46,18 @@ class EnvConfig:
     ``target_rate_per_hour=None`` draws the rate U[``target_rate_range_per_hour``] per episode (the
     paper's training set-up, U[100, 1000]). ``seed`` seeds the first reset; later resets continue the
     same random stream unless ``reset(seed=...)`` is given.
+
+    ``randomize_geometry=True`` (the default, as the paper's "reset and rerandomized" and BSK-RL)
+    draws per episode an epoch (hence the Earth's rotation angle at t = 0; BSK-RL's
+    ``random_epoch`` distribution, years 2000-2021) and one right-ascension offset and one
+    argument-of-latitude offset U[0, 2 pi) for the whole constellation (BSK-RL's
+    ``walker_delta_args`` ``randomize_lan`` / ``randomize_true_anomaly``), keeping its relative
+    geometry. ``False``: every episode starts at ``epoch_utc`` with the constellation as built.
+
+    The flight software is ``attitude_profile`` (``"paper"``: reference [11]'s gains, wheel torque
+    and imaging tolerances; ``"bsk-rl-defaults"``: BSK-RL 1.3.8's defaults), with any of the
+    attitude fields below overriding it (``None``: the profile's value); :attr:`attitude_config`
+    is the result. ``drag`` defaults to BSK-RL's exponential atmosphere (negligible at 800 km).
     """
 
     # Constellation.
@@ -65,12 +90,29 @@ class EnvConfig:
     scan_active_s: float = 90.0
     scan_processing_s: float = 45.0
     scan_nadir_tolerance_deg: float = 3.0
-    settle_tolerance_mrp: float = 0.01
     # Dynamics.
     initial_attitude: str = "random"  # "random" (BSK-RL's) or "nadir" (boresight on nadir, tracking)
     initial_wheel_speed_max_rpm: float = 1500.0
+    randomize_geometry: bool = True  # per-episode epoch, RAAN and argument-of-latitude offsets
     j2: bool = True
-    drag: DragModel | None = None
+    drag: DragModel | None = dataclasses.field(default_factory=DragModel)  # BSK-RL's atmosphere; None: off
+    # Flight software: a profile, and overrides of any of its settings (None: the profile's).
+    attitude_profile: str = DEFAULT_PROFILE  # "paper" | "bsk-rl-defaults"
+    control_period_s: float | None = None  # flight-software period Tc [s] (profiles: 1)
+    physics_step_s: float | None = None  # MuJoCo RK4 step [s] (profiles: 1)
+    settle_tolerance_mrp: float | None = None  # imaging: |sigma_BR| <= this (profiles: 0.01)
+    settle_rate_tolerance_rad_s: float | None = None  # imaging: |omega_BR| <= this (paper 0.01; inf: none)
+    wheel_max_torque_N_m: float | None = None  # u_max (paper 0.4, bsk-rl-defaults 0.2)
+    wheel_max_speed_rpm: float | None = None  # (6000)
+    steering_K1: float | None = None  # (0.25)
+    steering_K3: float | None = None  # (3.0)
+    steering_omega_max_rad_s: float | None = None  # (paper 0.087, bsk-rl-defaults 3 deg/s)
+    servo_P: float | None = None  # (paper 30, bsk-rl-defaults 150)
+    servo_Ki: float | None = None  # (5)
+    servo_integral_limit: float | None = None  # (None: BSK-RL's 2 / Ki * 0.1)
+    steering_feedforward: bool | None = None  # (True)
+    fsw_inertia_B_kg_m2: tuple[float, float, float] | None = None  # (None: the bus's hub inertia)
+    attitude_backend: str | None = None  # ("auto")
 
     def __post_init__(self):
         if self.constellation not in CONSTELLATIONS:
@@ -115,18 +157,34 @@ class EnvConfig:
         _real(self.scan_active_s, "scan_active_s", 0.0, 3600.0, low_open=True, unit="s")
         _real(self.scan_processing_s, "scan_processing_s", 0.0, 3600.0, unit="s")
         _real(self.scan_nadir_tolerance_deg, "scan_nadir_tolerance_deg", 0.0, 90.0, low_open=True, unit="deg")
-        _real(self.settle_tolerance_mrp, "settle_tolerance_mrp", 0.0, 1.0, low_open=True)
         if self.initial_attitude not in INITIAL_ATTITUDES:
             raise ValueError(
                 f"EnvConfig.initial_attitude must be one of {INITIAL_ATTITUDES}, got {self.initial_attitude!r}"
             )
         _real(self.initial_wheel_speed_max_rpm, "initial_wheel_speed_max_rpm", 0.0, 6000.0, unit="rpm")
+        if not isinstance(self.randomize_geometry, bool):
+            raise ValueError(f"EnvConfig.randomize_geometry must be a bool, got {self.randomize_geometry!r}")
+        if self.attitude_profile not in ATTITUDE_PROFILES:
+            raise ValueError(
+                f"EnvConfig.attitude_profile must be one of {tuple(ATTITUDE_PROFILES)}, got {self.attitude_profile!r}"
+            )
+        try:
+            tc = self.attitude_config.control_period_s  # validates every attitude field once, here
+        except ValueError as exc:
+            raise ValueError(f"EnvConfig (attitude settings): {exc}") from None
+        for name in ("scan_warmup_s", "scan_active_s", "scan_processing_s") + (("comm_period_s",) if self.comm != "none" else ()):
+            control_steps(getattr(self, name), tc, name)
         if not isinstance(self.j2, bool):
             raise ValueError(f"EnvConfig.j2 must be a bool, got {self.j2!r}")
         if self.drag is not None and not isinstance(self.drag, DragModel):
             raise ValueError(f"EnvConfig.drag must be None or a tipcue.orbit.DragModel, got {self.drag!r}")
         # Geometry errors (string wrap, Walker divisibility) surface here, not at reset.
         self.build_constellation()
+
+    @property
+    def attitude_config(self) -> AttitudeConfig:
+        """The flight software: ``attitude_profile`` with this config's attitude overrides."""
+        return attitude_config(self.attitude_profile, **{name: getattr(self, name) for name in ATTITUDE_FIELDS})
 
     @property
     def comm_config(self) -> CommConfig:

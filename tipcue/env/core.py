@@ -46,10 +46,10 @@ from ..mission import (
     scanned_targets,
 )
 from ..mission.upcoming import UpcomingTargets
-from ..orbit import Ephemeris, earth_rotation_angle_rad
+from ..orbit import Ephemeris, earth_rotation_angle_rad, random_epoch_utc
 from ..orbit.constants import OMEGA_EARTH_RAD_S
 from ..orbit.frames import eci_to_ecef, hill_angular_velocity_eci, hill_dcm
-from .config import EnvConfig
+from .config import EnvConfig, control_steps
 from .events import EventLog
 from .observation import ObsLayout, build_observations
 
@@ -62,7 +62,9 @@ class TipCueSimulation:
 
     def __init__(self, config: EnvConfig, attitude_config: AttitudeConfig | None = None):
         self.config = config
-        self.attitude_config = attitude_config if attitude_config is not None else AttitudeConfig()
+        self.attitude_config = attitude_config if attitude_config is not None else config.attitude_config
+        if not isinstance(self.attitude_config, AttitudeConfig):
+            raise ValueError(f"attitude_config must be an AttitudeConfig, got {type(self.attitude_config).__name__}")
         tc = self.attitude_config.control_period_s
         self.control_period_s = tc
         self.constellation = config.build_constellation()
@@ -73,32 +75,48 @@ class TipCueSimulation:
         self.k_final = int(math.floor(self.episode_s / tc + 1e-9))
 
         def steps(seconds: float, name: str) -> int:
-            k = round(seconds / tc)
-            if abs(k * tc - seconds) > 1e-9:
-                raise ValueError(f"EnvConfig.{name} = {seconds} s must be a multiple of the control period {tc} s")
-            return int(k)
+            return control_steps(seconds, tc, name)
 
         self._k_warmup = steps(config.scan_warmup_s, "scan_warmup_s")
         self._k_active = steps(config.scan_active_s, "scan_active_s")
         self._k_processing = steps(config.scan_processing_s, "scan_processing_s")
         self._k_comm = steps(config.comm_period_s, "comm_period_s") if config.comm != "none" else 0
         self._scan_tol_mrp = math.tan(math.radians(config.scan_nadir_tolerance_deg) / 4.0)
-        self.theta0_rad = earth_rotation_angle_rad(config.epoch_utc)
-        self._r0, self._v0 = self.constellation.initial_state_eci()
-        # The ephemeris does not depend on the episode's random draws: compute it once.
-        self.ephemeris = Ephemeris.compute(self._r0, self._v0, self.episode_s + 2 * tc, j2=config.j2, drag=config.drag)
-        att_cfg = self.attitude_config
-        if config.settle_tolerance_mrp != att_cfg.settle_tolerance_mrp:
-            att_cfg = type(att_cfg)(**{**att_cfg.__dict__, "settle_tolerance_mrp": config.settle_tolerance_mrp})
-            self.attitude_config = att_cfg
-        self.attitude = AttitudeSim(self.n_satellites, att_cfg, ephemeris=self.ephemeris, theta0_rad=self.theta0_rad)
+        self._base_constellation = self.constellation
+        self._ephemeris_duration_s = self.episode_s + 2 * tc
+        self.attitude = AttitudeSim(self.n_satellites, self.attitude_config)
+        if config.randomize_geometry:
+            # Drawn per episode at reset(): no orbit until then.
+            self.epoch_utc, self.theta0_rad, self.ephemeris = None, None, None
+        else:  # the ephemeris does not depend on the episode's random draws: compute it once
+            self._set_geometry(config.epoch_utc, 0.0, 0.0)
         self.k = 0
 
     # ------------------------------------------------------------------ episode set-up
-    def reset(self, episode_seed: np.random.SeedSequence) -> None:
-        """Draw a new episode (rate, targets, initial attitudes) from ``episode_seed``."""
+    def _set_geometry(self, epoch_utc, raan_offset_rad: float, arg_lat_offset_rad: float) -> None:
+        """The episode's epoch and constellation placement: orbit, ephemeris, Earth angle at t = 0."""
         cfg = self.config
-        rate_rng, target_rng, attitude_rng = (np.random.default_rng(s) for s in episode_seed.spawn(3))
+        self.epoch_utc = epoch_utc
+        self.theta0_rad = earth_rotation_angle_rad(epoch_utc)
+        self.raan_offset_rad = float(raan_offset_rad)
+        self.arg_lat_offset_rad = float(arg_lat_offset_rad)
+        if raan_offset_rad == 0.0 and arg_lat_offset_rad == 0.0:
+            self.constellation = self._base_constellation
+        else:
+            self.constellation = self._base_constellation.shifted(raan_offset_rad, arg_lat_offset_rad)
+        self._r0, self._v0 = self.constellation.initial_state_eci()
+        self.ephemeris = Ephemeris.compute(self._r0, self._v0, self._ephemeris_duration_s, j2=cfg.j2, drag=cfg.drag)
+        self.attitude.set_orbit(self.ephemeris, self.theta0_rad)
+
+    def reset(self, episode_seed: np.random.SeedSequence) -> None:
+        """Draw a new episode (rate, targets, initial attitudes and, with ``randomize_geometry``, the
+        epoch and the constellation's placement) from ``episode_seed``."""
+        cfg = self.config
+        rate_rng, target_rng, attitude_rng, geometry_rng = (np.random.default_rng(s) for s in episode_seed.spawn(4))
+        if cfg.randomize_geometry:
+            epoch = random_epoch_utc(geometry_rng)
+            raan_offset, arg_lat_offset = geometry_rng.uniform(0.0, 2.0 * math.pi, 2)
+            self._set_geometry(epoch, float(raan_offset), float(arg_lat_offset))
         lo, hi = cfg.target_rate_range_per_hour
         self.rate_per_hour = (
             float(cfg.target_rate_per_hour) if cfg.target_rate_per_hour is not None else float(rate_rng.uniform(lo, hi))

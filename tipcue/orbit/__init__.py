@@ -6,7 +6,7 @@ Knows nothing of MuJoCo, targets or RL; every layer above may use it.
 from .constants import J2_EARTH, MU_EARTH_M3_S2, OMEGA_EARTH_RAD_S, R_EARTH_M
 from .constellations import Constellation, ring, string, walker
 from .elements import Elements, elements_to_state, state_to_elements
-from .epoch import DEFAULT_EPOCH_UTC, check_epoch, earth_rotation_angle_at, earth_rotation_angle_rad
+from .epoch import DEFAULT_EPOCH_UTC, check_epoch, earth_rotation_angle_at, earth_rotation_angle_rad, random_epoch_utc
 from .frames import (
     central_angle_rad,
     ecef_to_eci,
@@ -40,6 +40,7 @@ __all__ = [
     "check_epoch",
     "earth_rotation_angle_at",
     "earth_rotation_angle_rad",
+    "random_epoch_utc",
     "central_angle_rad",
     "ecef_to_eci",
     "ecef_to_geodetic_wgs84",

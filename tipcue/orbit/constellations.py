@@ -44,6 +44,19 @@ class Constellation:
         """Two-body (Keplerian) orbital period of each satellite [s]."""
         return 2.0 * np.pi * np.sqrt(self.a_m**3 / MU_EARTH_M3_S2)
 
+    def shifted(self, raan_offset_rad: float = 0.0, arg_lat_offset_rad: float = 0.0) -> "Constellation":
+        """The same constellation turned as a whole: every right ascension of the ascending node
+        plus ``raan_offset_rad`` and every argument of latitude plus ``arg_lat_offset_rad`` (the
+        relative geometry is unchanged). BSK-RL's ``walker_delta_args`` draws both U[0, 2 pi) per
+        episode (``randomize_lan``, ``randomize_true_anomaly``)."""
+        d_raan = check_real(raan_offset_rad, "raan_offset_rad", -1e3, 1e3, unit="rad")
+        d_u = check_real(arg_lat_offset_rad, "arg_lat_offset_rad", -1e3, 1e3, unit="rad")
+        return dataclasses.replace(
+            self,
+            raan_rad=np.mod(self.raan_rad + d_raan, 2 * np.pi),
+            arg_lat_rad=np.mod(self.arg_lat_rad + d_u, 2 * np.pi),
+        )
+
     def initial_state_eci(self):
         """ECI position [m] and velocity [m/s] of every satellite at t = 0, arrays [S, 3]."""
         zeros = np.zeros_like(self.a_m)

@@ -45,6 +45,29 @@ def earth_rotation_angle_rad(epoch_utc: _dt.datetime) -> float:
     return float(2.0 * math.pi * (turns % 1.0))
 
 
+_MONTHS = 12
+
+
+def random_epoch_utc(rng: np.random.Generator, first_year: int = 2000, end_year: int = 2022) -> _dt.datetime:
+    """An epoch drawn as BSK-RL's ``random_epoch`` draws it (``bsk_rl.utils.orbital``), from ``rng``.
+
+    Year in [first_year, end_year), month uniform, day in [1, 27], hour in [0, 22], minute and second
+    in [0, 58], millisecond in [0, 998] (BSK-RL's exclusive upper bounds, kept as they are).
+    """
+    if not isinstance(rng, np.random.Generator):
+        raise ValueError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
+    if not (isinstance(first_year, int) and isinstance(end_year, int) and 1900 <= first_year < end_year <= 2200):
+        raise ValueError(f"need ints 1900 <= first_year < end_year <= 2200, got {first_year!r}, {end_year!r}")
+    year = int(rng.integers(first_year, end_year))
+    month = int(rng.integers(0, _MONTHS)) + 1
+    day = int(rng.integers(1, 28))
+    hour = int(rng.integers(0, 23))
+    minute = int(rng.integers(0, 59))
+    second = int(rng.integers(0, 59))
+    millisecond = int(rng.integers(0, 999))
+    return _dt.datetime(year, month, day, hour, minute, second, 1000 * millisecond, tzinfo=_dt.timezone.utc)
+
+
 def earth_rotation_angle_at(t_s, theta0_rad: float) -> np.ndarray:
     """Earth rotation angle [rad] at simulation times ``t_s`` [s] after an epoch whose angle is
     ``theta0_rad``. Not wrapped (the angle grows monotonically)."""

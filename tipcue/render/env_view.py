@@ -88,7 +88,7 @@ def scene_state(env_or_sim, qpos: np.ndarray) -> _scene.SceneState:
         activity=activity,
         imaging=imaging,
         scanning=scanning,
-        sun_eci=_scene.sun_direction_eci(cfg.epoch_utc, t),
+        sun_eci=_scene.sun_direction_eci(sim.epoch_utc, t),
         scan_radius_m=float(cfg.scan_radius_km) * 1e3,
     )
 

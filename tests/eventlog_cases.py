@@ -1,0 +1,60 @@
+"""Fixed-seed episodes whose event logs are recorded in ``tests/data/`` and must be reproduced exactly.
+
+``golden_eventlogs_bsk_rl_defaults.json`` was recorded on 2026-12-15 with the code as it stood
+before the "paper" attitude profile became the default (BSK-RL 1.3.8's satellite defaults, no drag,
+the fixed epoch and placement). ``EnvConfig(attitude_profile="bsk-rl-defaults", drag=None,
+randomize_geometry=False)`` must replay those episodes bit for bit.
+
+Record again (only when a behaviour change is intended and explained in the commit) with
+``python tests/eventlog_cases.py OUT.json [KEY=VALUE ...]`` (extra EnvConfig fields).
+"""
+
+from __future__ import annotations
+
+import ast
+import json
+import sys
+
+import numpy as np
+
+#: (name, EnvConfig fields, policy name, seed)
+CASES = (
+    ("ring6-free-greedy", dict(constellation="ring", n_satellites=6, comm="free", target_rate_per_hour=1000.0,
+                               episode_orbits=1.0), "greedy", 0),
+    ("ring6-none-greedy", dict(constellation="ring", n_satellites=6, comm="none", target_rate_per_hour=500.0,
+                               episode_orbits=1.0), "greedy", 1),
+    ("string3-free-random", dict(constellation="string", n_satellites=3, comm="free", target_rate_per_hour=800.0,
+                                 episode_orbits=1.0), "random", 2),
+    ("ring1-free-scanfew", dict(constellation="ring", n_satellites=1, comm="free", target_rate_per_hour=1000.0,
+                                episode_orbits=3.0), "scan-when-few", 3),
+    ("ring36-free-greedy", dict(constellation="ring", n_satellites=36, comm="free", target_rate_per_hour=1000.0,
+                                episode_orbits=0.5), "greedy", 4),
+)
+
+
+def play(fields: dict, policy_name: str, seed: int, **extra) -> dict:
+    """Play one episode; its event log as plain lists (floats kept exact)."""
+    import tipcue
+    from tipcue.policies import make_policy
+
+    env = tipcue.parallel_env(**fields, **extra)
+    policy = make_policy(policy_name, seed=seed)
+    obs, infos = env.reset(seed=seed)
+    while env.agents:
+        deciding = [a for a in env.agents if infos[a]["needs_action"]]
+        acts = policy(np.stack([obs[a]["observation"] for a in deciding]),
+                      {"action_mask": np.stack([obs[a]["action_mask"] for a in deciding])})
+        obs, _, _, _, infos = env.step(dict(zip(deciding, np.asarray(acts).tolist())))
+    tables = env.event_log.tables()
+    return {name: [list(row.tolist()) for row in table] for name, table in tables.items()}
+
+
+def record(path: str, **extra) -> None:
+    doc = {name: play(fields, pol, seed, **extra) for name, fields, pol, seed in CASES}
+    with open(path, "w") as fh:
+        json.dump(doc, fh)
+
+
+if __name__ == "__main__":
+    kv = dict(arg.split("=", 1) for arg in sys.argv[2:])
+    record(sys.argv[1], **{k: ast.literal_eval(v) for k, v in kv.items()})

@@ -1,0 +1,111 @@
+"""Named flight-software profiles and the flat attitude settings the environment exposes.
+
+Two profiles (:data:`ATTITUDE_PROFILES`):
+
+``"paper"`` (the default everywhere)
+    The paper's system parameters: "the defaults given in BSK-RL, other than those specified in
+    reference [11]". Reference [11] (and BSK-RL's ``examples/multiagent_envs.ipynb`` by the same
+    author) sets ``u_max = 0.4`` N m, ``omega_max = 0.087`` rad/s, ``K1 = 0.25``, ``K3 = 3``,
+    ``servo_P = 150 / 5 = 30``, ``servo_Ki = 5``, ``imageAttErrorRequirement = 0.01`` and
+    ``imageRateErrorRequirement = 0.01`` rad/s.
+``"bsk-rl-defaults"``
+    BSK-RL 1.3.8's own satellite defaults: ``u_max = 0.2`` N m, ``omega_max = 3`` deg/s,
+    ``servo_P = 150``, ``servo_Ki = 5``, attitude tolerance 0.01 and no rate tolerance.
+
+Both derive the servo's integral limit as BSK-RL does (``2 / Ki * 0.1``), pass ``u_max`` to the
+wheels (the MuJoCo motors' ``ctrlrange`` and the flight software's torque limit) and run the
+flight software every 1 s with RK4 at 1 s.
+
+:data:`ATTITUDE_FIELDS` are the flat names (``servo_P``, ``steering_omega_max_rad_s``, ...) under
+which every attitude setting can be overridden, from ``EnvConfig``, the command lines and
+``train/ppo.py --env-option``.
+"""
+
+from __future__ import annotations
+
+import math
+
+from .control import ControllerGains
+from .sim import AttitudeConfig
+
+#: Flat override name -> (where, attribute): ``"config"`` is :class:`AttitudeConfig`, ``"gains"``
+#: is :class:`ControllerGains`.
+ATTITUDE_FIELDS: dict[str, tuple[str, str]] = {
+    "control_period_s": ("config", "control_period_s"),
+    "physics_step_s": ("config", "physics_step_s"),
+    "settle_tolerance_mrp": ("config", "settle_tolerance_mrp"),
+    "settle_rate_tolerance_rad_s": ("config", "settle_rate_tolerance_rad_s"),
+    "wheel_max_torque_N_m": ("config", "wheel_max_torque_N_m"),
+    "wheel_max_speed_rpm": ("config", "wheel_max_speed_rpm"),
+    "fsw_inertia_B_kg_m2": ("config", "fsw_inertia_B_kg_m2"),
+    "attitude_backend": ("config", "backend"),
+    "steering_K1": ("gains", "K1"),
+    "steering_K3": ("gains", "K3"),
+    "steering_omega_max_rad_s": ("gains", "omega_max_rad_s"),
+    "servo_P": ("gains", "P"),
+    "servo_Ki": ("gains", "Ki"),
+    "servo_integral_limit": ("gains", "integral_limit"),
+    "steering_feedforward": ("gains", "feedforward"),
+}
+
+#: Each profile's values, by flat name; fields not named take :class:`AttitudeConfig`'s and
+#: :class:`ControllerGains`'s defaults (which are the paper's).
+ATTITUDE_PROFILES: dict[str, dict] = {
+    "paper": {
+        "wheel_max_torque_N_m": 0.4,
+        "steering_omega_max_rad_s": 0.087,
+        "steering_K1": 0.25,
+        "steering_K3": 3.0,
+        "servo_P": 30.0,
+        "servo_Ki": 5.0,
+        "settle_tolerance_mrp": 0.01,
+        "settle_rate_tolerance_rad_s": 0.01,
+    },
+    "bsk-rl-defaults": {
+        "wheel_max_torque_N_m": 0.2,
+        "steering_omega_max_rad_s": math.radians(3.0),
+        "steering_K1": 0.25,
+        "steering_K3": 3.0,
+        "servo_P": 150.0,
+        "servo_Ki": 5.0,
+        "settle_tolerance_mrp": 0.01,
+        "settle_rate_tolerance_rad_s": math.inf,
+    },
+}
+
+DEFAULT_PROFILE = "paper"
+
+
+def attitude_config(profile: str = DEFAULT_PROFILE, **overrides) -> AttitudeConfig:
+    """The :class:`AttitudeConfig` of ``profile`` with flat ``overrides`` (:data:`ATTITUDE_FIELDS`).
+
+    ``None`` values are ignored (they mean "from the profile"). Overriding ``servo_Ki`` without
+    ``servo_integral_limit`` re-derives the limit BSK-RL's way. Unknown names or bad values raise
+    ``ValueError``.
+    """
+    if profile not in ATTITUDE_PROFILES:
+        raise ValueError(f"attitude profile must be one of {tuple(ATTITUDE_PROFILES)}, got {profile!r}")
+    unknown = sorted(set(overrides) - set(ATTITUDE_FIELDS))
+    if unknown:
+        raise ValueError(f"unknown attitude settings {unknown}; the settings are {sorted(ATTITUDE_FIELDS)}")
+    values = {**ATTITUDE_PROFILES[profile], **{k: v for k, v in overrides.items() if v is not None}}
+    config_kw: dict = {}
+    gains_kw: dict = {}
+    for name, value in values.items():
+        where, attr = ATTITUDE_FIELDS[name]
+        if name == "fsw_inertia_B_kg_m2" and value is not None:
+            value = tuple(value)
+        (config_kw if where == "config" else gains_kw)[attr] = value
+    try:
+        return AttitudeConfig(gains=ControllerGains(**gains_kw), **config_kw)
+    except ValueError as exc:
+        given = ", ".join(f"{k}={v!r}" for k, v in overrides.items() if v is not None)
+        raise ValueError(f"{exc} (profile {profile!r}{'; settings given: ' + given if given else ''})") from None
+
+
+def flat_attitude_settings(config: AttitudeConfig) -> dict:
+    """``config`` as its flat settings (the inverse of :func:`attitude_config`)."""
+    out = {}
+    for name, (where, attr) in ATTITUDE_FIELDS.items():
+        out[name] = getattr(config if where == "config" else config.gains, attr)
+    return out
