@@ -122,17 +122,18 @@ def test_hand_computed_two_decisions():
     dt = torch.tensor([2.5, 0.5], dtype=torch.float64)
     term = torch.tensor([False, False])
     done = torch.tensor([False, True])
-    adv, _ = semi_mdp_gae(R, V, NV, dt, term, done, gamma=g, lmbda=0.5)
+    adv, _ = semi_mdp_gae(R, V, NV, dt, term, done, gamma=g, lmbda=0.5, reward_at_end=False)
     d1 = 2.0 + g**0.5 * 4.0 - 1.0
     d0 = 1.0 + g**2.5 * 1.0 - 3.0
     assert adv[1].item() == pytest.approx(d1, abs=1e-12)
     assert adv[0].item() == pytest.approx(d0 + 0.5 * g**2.5 * d1, abs=1e-12)
-    # reward at the end: R discounted by its delay too
-    adv_e, _ = semi_mdp_gae(R, V, NV, dt, term, done, gamma=g, lmbda=0.5, reward_at_end=True)
+    # reward at the end (the default, the paper's eq. 7): R discounted by its delay too
+    adv_e, _ = semi_mdp_gae(R, V, NV, dt, term, done, gamma=g, lmbda=0.5)
     e1 = g**0.5 * 2.0 + g**0.5 * 4.0 - 1.0
     assert adv_e[1].item() == pytest.approx(e1, abs=1e-12)
     # termination: no bootstrap
-    adv_t, _ = semi_mdp_gae(R, V, NV, dt, torch.tensor([False, True]), done, gamma=g, lmbda=0.5)
+    adv_t, _ = semi_mdp_gae(R, V, NV, dt, torch.tensor([False, True]), done, gamma=g, lmbda=0.5,
+                            reward_at_end=False)
     assert adv_t[1].item() == pytest.approx(2.0 - 1.0, abs=1e-12)
 
 
@@ -141,9 +142,10 @@ def test_negative_control_ignoring_dt_changes_the_result():
     lanes = random_lanes(3)
     t, b = to_padded(lanes)
     args = (t["R"], t["v"], t["nv"])
-    adv, _ = semi_mdp_gae(*args, t["dt"], b["term"], b["done"], gamma=gamma, lmbda=lmbda, valid=b["valid"])
+    kw = dict(gamma=gamma, lmbda=lmbda, valid=b["valid"], reward_at_end=False)
+    adv, _ = semi_mdp_gae(*args, t["dt"], b["term"], b["done"], **kw)
     ones = torch.ones_like(t["dt"])
-    adv_step, _ = semi_mdp_gae(*args, ones, b["term"], b["done"], gamma=gamma, lmbda=lmbda, valid=b["valid"])
+    adv_step, _ = semi_mdp_gae(*args, ones, b["term"], b["done"], **kw)
     assert (adv - adv_step).abs().max().item() > 0.1
     # and the reference agrees that it should differ
     flat = [dict(d, dt=1.0) for seq in lanes for d in seq]
@@ -156,8 +158,9 @@ def test_float32_values_and_reward_at_end_differs():
     lanes = random_lanes(4)
     t, b = to_padded(lanes)
     v32, nv32 = t["v"].float(), t["nv"].float()
-    a0, tg0 = semi_mdp_gae(t["R"], v32, nv32, t["dt"], b["term"], b["done"], gamma=0.995, lmbda=1.0, valid=b["valid"])
-    a1, _ = semi_mdp_gae(t["R"], v32, nv32, t["dt"], b["term"], b["done"], gamma=0.995, lmbda=1.0, valid=b["valid"], reward_at_end=True)
+    a0, tg0 = semi_mdp_gae(t["R"], v32, nv32, t["dt"], b["term"], b["done"], gamma=0.995, lmbda=1.0, valid=b["valid"],
+                           reward_at_end=False)
+    a1, _ = semi_mdp_gae(t["R"], v32, nv32, t["dt"], b["term"], b["done"], gamma=0.995, lmbda=1.0, valid=b["valid"])
     assert a0.dtype == torch.float32 and tg0.dtype == torch.float32
     assert (a0 - a1).abs().max().item() > 1e-3
     ref = reference_gae([[dict(d, v=float(torch.tensor(d["v"]).float()), nv=float(torch.tensor(d["nv"]).float())) for d in s] for s in lanes], 0.995, 1.0, False)

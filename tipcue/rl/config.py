@@ -3,8 +3,8 @@
 Presets follow the paper (section 3, "Training Pipeline"): PPO, learning rate 3e-5, discount
 rate 0.995 per second, 2 x 2048 MLPs, 15-orbit episodes, target rate drawn U[100, 1000] per
 hour per episode, the reward of a step discounted by ``gamma ** dt`` (eqs. 5-7 with the Dirac
-reward at the end of the step; BSK-RL's time-discounted learner does the same,
-``reward_time="step_end"``), "all other parameters the RLlib defaults" (RLlib PPO: lambda 1.0,
+reward at the end of the step, the default ``reward_at_end=True``; BSK-RL's time-discounted learner
+discounts the reward the same way), "all other parameters the RLlib defaults" (RLlib PPO: lambda 1.0,
 clip 0.3, 30 SGD epochs of minibatch 128 over a 4000-sample batch, advantages standardized,
 value loss coefficient 1.0 with the squared error clipped at 10, entropy 0, KL penalty 0.2
 adapted towards 0.01, no gradient clip). RLlib standardizes advantages over the whole batch;
@@ -58,7 +58,7 @@ class PPOConfig:
     adam_eps: float = _f(1e-5, "Adam epsilon")
     gamma: float = _f(0.95, "discount rate per simulated second")
     lmbda: float = _f(0.95, "GAE lambda (per decision)")
-    reward_at_end: bool = _f(False, "also discount R_k by gamma**dt_k (paper eq. 7, Dirac reward at the step end)")
+    reward_at_end: bool = _f(True, "discount R_k by gamma**dt_k (paper eq. 7, Dirac reward at the step end; BSK-RL)")
     clip_eps: float = _f(0.2, "PPO ratio clip")
     epochs: int = _f(4, "SGD epochs per batch")
     minibatch_size: int = _f(256, "decisions per minibatch")
@@ -151,6 +151,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         lr=1e-3,
         gamma=0.95,
         lmbda=0.95,
+        reward_at_end=False,  # the toy's rewards are per step: tuned undiscounted
         epochs=4,
         minibatch_size=256,
         frames_per_batch=1024,

@@ -4,23 +4,25 @@ On one agent's decision sequence (decision ``k`` at time ``t_k``, the next at ``
 ``dt_k = t_{k+1} - t_k``, ``R_k`` = every reward received in ``(t_k, t_{k+1}]``), with a
 discount *rate* ``gamma`` per second:
 
-* default (``reward_at_end=False``, DESIGN.md)::
-
-      delta_k = R_k + gamma**dt_k * (1 - term_k) * V_{k+1} - V_k
-      A_k     = delta_k + lambda * gamma**dt_k * (1 - done_k) * A_{k+1}
-
-  ``R_k`` is credited undiscounted to the decision that earned it, as in BSK-RL's
-  time-discounted GAE example: the agent is not penalised for the time inside its own action,
-  only the *next* decision's value is discounted by the time the action took.
-
-* ``reward_at_end=True`` (the paper's eqs. 5-7 taken literally with a Dirac reward at the end
-  of the step: ``r^(gamma) = integral_0^dt gamma^t rho(t) dt = gamma**dt * R``)::
+* default (``reward_at_end=True``: the paper's eqs. 5-7 with a Dirac reward at the end of the
+  step, ``r^(gamma) = integral_0^dt gamma^t rho(t) dt = gamma**dt * R``)::
 
       delta_k = gamma**dt_k * R_k + gamma**dt_k * (1 - term_k) * V_{k+1} - V_k
+      A_k     = delta_k + lambda * gamma**dt_k * (1 - done_k) * A_{k+1}
 
-  This is the exact discounted return from ``t_k`` when the reward arrives at ``t_{k+1}``. The
-  difference: with ``gamma = 0.995 /s`` a 100 s action's reward is worth ``0.61 R`` instead of
-  ``R``, so long actions look worse (and values are smaller) than under the default. Both give
+  This is the exact discounted return from ``t_k`` when the reward arrives at ``t_{k+1}``.
+  BSK-RL's time-discounted learner (``bsk_rl/utils/rllib/discounting.py``,
+  ``compute_value_targets_time_discounted``: target ``= gamma**dt (r + (1 - lambda) V' +
+  lambda G')``) discounts the reward the same way.
+
+* ``reward_at_end=False``: ``R_k`` credited undiscounted to the decision that earned it::
+
+      delta_k = R_k + gamma**dt_k * (1 - term_k) * V_{k+1} - V_k
+
+  The agent is then not penalised for the time inside its own action, only the *next*
+  decision's value is discounted. With ``gamma = 0.995 /s`` a 100 s action's reward is worth
+  ``R`` instead of ``0.61 R``, so a target hours away pays as much as one imaged now (on the
+  real env the smoke preset stalls at 60 % of greedy this way: docs/training.md). The two give
   the same policy ordering only when all actions last equally long.
 
 ``term_k`` (termination: no bootstrap) and ``done_k`` (end of the lambda chain: episode end,
@@ -49,7 +51,7 @@ def semi_mdp_gae(
     *,
     gamma: float,
     lmbda: float,
-    reward_at_end: bool = False,
+    reward_at_end: bool = True,
     valid: torch.Tensor | None = None,
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """Semi-MDP GAE over the last dimension (decision index) of ``[..., K]`` tensors.
