@@ -53,6 +53,7 @@ class PPOConfig:
     hidden: tuple = _f((64, 64), "policy MLP hidden sizes, e.g. 2048,2048")
     value_hidden: tuple | None = _f(None, "value MLP hidden sizes; none = same as --hidden")
     activation: str = _f("tanh", "tanh | relu | elu | silu")
+    init_from: str | None = _f(None, "start from this checkpoint's network weights (e.g. train/bc.py's), fresh optimizer")
     # PPO with semi-MDP GAE
     lr: float = _f(1e-3, "Adam learning rate")
     adam_eps: float = _f(1e-5, "Adam epsilon")

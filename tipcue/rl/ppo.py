@@ -171,6 +171,8 @@ class PPOTrainer:
         self.model = ActorCritic(
             self.obs_dim, self.n_actions, cfg.hidden, cfg.activation, cfg.value_hidden
         )
+        if cfg.init_from is not None and resume is None:
+            self._init_weights(cfg.init_from)
         self.optimizer = torch.optim.Adam(self.model.parameters(), lr=cfg.lr, eps=cfg.adam_eps)
         self.actor = DecidingActor(self.model.policy)
         self.sequencer = DecisionSequencer()
@@ -184,6 +186,18 @@ class PPOTrainer:
         self.dropped_on_resume = 0
         if self.state_in is not None:
             self._load(self.state_in)
+
+    def _init_weights(self, path: str) -> None:
+        """Network weights from another checkpoint (e.g. behaviour cloning); shapes must match."""
+        src = ckpt.load_checkpoint(path)
+        mine, theirs = self.model_meta(), src["model_meta"]
+        keys = ("obs_dim", "n_actions", "hidden", "activation", "value_hidden")
+        if any(list(mine[k]) != list(theirs[k]) if isinstance(mine[k], list) else mine[k] != theirs[k] for k in keys):
+            raise ValueError(
+                f"--init-from {path!r}: its networks {({k: theirs[k] for k in keys})} do not match this run's "
+                f"{({k: mine[k] for k in keys})}; set --hidden / --value-hidden / --activation to match"
+            )
+        self.model.load_state_dict(src["model"])
 
     # -- state ------------------------------------------------------------------------------
     def model_meta(self) -> dict:
