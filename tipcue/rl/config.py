@@ -5,10 +5,12 @@ rate 0.995 per second, 2 x 2048 MLPs, 15-orbit episodes, target rate drawn U[100
 hour per episode, the reward of a step discounted by ``gamma ** dt`` (eqs. 5-7 with the Dirac
 reward at the end of the step, the default ``reward_at_end=True``; BSK-RL's time-discounted learner
 discounts the reward the same way), "all other parameters the RLlib defaults" (RLlib PPO: lambda 1.0,
-clip 0.3, 30 SGD epochs of minibatch 128 over a 4000-sample batch, advantages standardized,
+clip 0.3, 30 SGD epochs of minibatch 128, advantages standardized,
 value loss coefficient 1.0 with the squared error clipped at 10, entropy 0, KL penalty 0.2
-adapted towards 0.01, no gradient clip). RLlib standardizes advantages over the whole batch;
-``normalize_advantage`` here does it per minibatch.
+adapted towards 0.01, no gradient clip). The batch is the paper's: "100 samples per thread" on its 32
+threads, 3,200 env steps per iteration (RLlib's own default, 4,000, is not what the paper ran); here
+2 worker processes collect the 3,200 (1,600 each). RLlib standardizes advantages over the whole
+batch; ``normalize_advantage`` here does it per minibatch.
 
 ``smoke`` and ``toy`` are small presets for 2 cores (``smoke``: real env; ``toy``: the toy env).
 ``smoke`` was tuned on the real env (docs/training.md, ``bench/rl_smoke_study.py``).
@@ -106,7 +108,7 @@ _PAPER = dict(
     kl_target=0.01,
     max_grad_norm=None,
     normalize_advantage=True,
-    frames_per_batch=4000,
+    frames_per_batch=3200,  # the paper: 100 samples per thread x 32 threads
     total_frames=3_500_000,
     workers=2,
     checkpoint_every=10,
