@@ -11,12 +11,19 @@ from .argtypes import positive_float as _positive_float
 from .argtypes import positive_int as _positive_int
 
 
+def _policy_names() -> list[str]:
+    """Registered policy names: the heuristics and the trained policies shipped with the package."""
+    from .policies import available_policies
+
+    return [p for p in available_policies() if not p.endswith(":...")]
+
+
 def _cmd_demo(args: argparse.Namespace) -> int:
     from .demo import run_demo
 
     run_demo(args.constellation, args.sats, args.orbits, as_json=args.json, episode_orbits=args.episode_orbits,
              rate_per_hour=args.rate, picture=None if args.no_picture else args.picture,
-             env_options=env_overrides(args))
+             env_options=env_overrides(args), policies=tuple(args.policies) if args.policies else None)
     return 0
 
 
@@ -113,9 +120,12 @@ def build_parser() -> argparse.ArgumentParser:
                       help="length of the demo episode in orbits (default 2; 0 skips the episode)")
     demo.add_argument("--rate", type=_positive_float, default=1000.0, help="targets per hour in the demo episode")
     demo.add_argument("--picture", default="renders/constellation.png",
-                      help="where to draw the constellation at the end of the greedy episode (PNG)")
+                      help="where to draw the constellation at the end of the first policy's episode (PNG)")
     demo.add_argument("--no-picture", action="store_true", help="draw no picture")
     demo.add_argument("--json", action="store_true", help="print the facts as one JSON line")
+    demo.add_argument("--policies", nargs="+", metavar="P", default=None,
+                      help="policies of the demo episode (default: the shipped ring6 policy if any, greedy, random; "
+                      f"any of {' '.join(_policy_names())} or checkpoint:PATH)")
     add_env_arguments(demo)
     demo.set_defaults(func=_cmd_demo)
 
@@ -133,8 +143,8 @@ def build_parser() -> argparse.ArgumentParser:
     ro.add_argument("--comm-range-km", type=_positive_float, default=None, help="range for --comm range")
     ro.add_argument("--orbits", type=_positive_float, default=15.0, help="episode length in orbits (default 15)")
     ro.add_argument("--policy", default="random",
-                    help="random | greedy | greedy-priority | scan-when-few | scan | oracle | checkpoint:PATH "
-                    "(a trained policy from train/ppo.py) (default random)")
+                    help=f"{' | '.join(_policy_names())} | checkpoint:PATH (a train/ppo.py checkpoint) "
+                    "(default random)")
     ro.add_argument("--seed", type=int, default=0, help="episode seed (default 0)")
     ro.add_argument("--log-json", metavar="PATH", help="save the event log as one JSON file")
     ro.add_argument("--log-csv", metavar="DIR", help="save the event log as CSV files in DIR")

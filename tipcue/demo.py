@@ -96,36 +96,44 @@ def print_facts(facts: dict) -> None:
         )
 
 
-def demo_episode(constellation: str, n_satellites: int, n_orbits: float, rate_per_hour: float, seed: int = 0,
-                 picture: str | None = None, env_options: dict | None = None) -> dict:
-    """A short episode of the greedy and the random policy on the same seed; their metrics.
+def default_demo_policies() -> tuple[str, ...]:
+    """The demo's policies: the shipped Ring-6 policy (when the package has one), greedy, random."""
+    from .policies.registry import shipped_policies
 
-    With ``picture``, the constellation at the end of the greedy episode is drawn there (PNG).
-    ``env_options``: further :class:`tipcue.EnvConfig` fields (attitude profile and settings...).
-    """
+    return tuple(p for p in ("ring6",) if p in shipped_policies()) + ("greedy", "random")
+
+
+def demo_episode(constellation: str, n_satellites: int, n_orbits: float, rate_per_hour: float, seed: int = 0,
+                 picture: str | None = None, env_options: dict | None = None,
+                 policies: tuple[str, ...] | None = None) -> dict:
+    """A short episode of each policy (default :func:`default_demo_policies`) on the same seed; their
+    metrics. With ``picture``, the constellation at the end of the first policy's episode is drawn
+    there (PNG). ``env_options``: further :class:`tipcue.EnvConfig` fields (attitude profile...)."""
     from .env import EnvConfig, TipCueParallelEnv
-    from .policies import make_policy
+    from .policies import config_for, make_policy
     from .rollout import run_episode
 
     config = EnvConfig(constellation=constellation, n_satellites=n_satellites, target_rate_per_hour=rate_per_hour,
                        episode_orbits=n_orbits, seed=seed, **(env_options or {}))
-    env = TipCueParallelEnv(config)
-    out = {"greedy": run_episode(env, make_policy("greedy", config.n_obs_targets, seed=seed), seed=seed)}
-    if picture:
-        from .render import save_constellation_figure
+    out = {}
+    for i, name in enumerate(policies or default_demo_policies()):
+        policy = make_policy(name, config.n_obs_targets, seed=seed)
+        env = TipCueParallelEnv(config_for(name, config, policy))
+        out[name] = run_episode(env, policy, seed=seed)
+        if picture and i == 0:
+            from .render import save_constellation_figure
 
-        out["greedy"]["picture"] = str(save_constellation_figure(env, picture))
-    out["random"] = run_episode(env, make_policy("random", config.n_obs_targets, seed=seed), seed=seed)
+            out[name]["picture"] = str(save_constellation_figure(env, picture))
     return out
 
 
 def run_demo(constellation: str = "ring", n_satellites: int = 6, n_orbits: float = 3.0, as_json: bool = False,
              episode_orbits: float = 2.0, rate_per_hour: float = 1000.0, picture: str | None = None,
-             env_options: dict | None = None) -> dict:
+             env_options: dict | None = None, policies: tuple[str, ...] | None = None) -> dict:
     facts = ground_track_facts(build_constellation(constellation, n_satellites), n_orbits)
     episodes = (
         demo_episode(constellation, n_satellites, episode_orbits, rate_per_hour, picture=picture,
-                     env_options=env_options)
+                     env_options=env_options, policies=policies)
         if episode_orbits > 0 else {}
     )
     if as_json:

@@ -30,9 +30,11 @@ cores). Any axis option below replaces that axis of the chosen grid."""
 def add_arguments(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("grid")
     g.add_argument("--quick", action="store_true", help="the quick grid (a few minutes on 2 cores)")
+    from ..policies import available_policies
+
+    names = " ".join(p for p in available_policies() if not p.endswith(":..."))
     g.add_argument("--policies", nargs="+", metavar="P",
-                   help="policies: random greedy greedy-priority scan-when-few oracle scan, or checkpoint:PATH "
-                        "(default: random greedy scan-when-few oracle)")
+                   help=f"policies: {names}, or checkpoint:PATH (default: random greedy scan-when-few oracle)")
     g.add_argument("--constellations", nargs="+", choices=CONSTELLATIONS, metavar="C", help="ring and/or string")
     g.add_argument("--sats", nargs="+", type=_positive_int, metavar="S", help="satellite counts")
     g.add_argument("--rates", nargs="+", type=float, metavar="R", help="target rates [per hour]")

@@ -9,6 +9,10 @@ Every entry makes a policy with the batched interface ``policy(obs [M, D], {"act
 ``tipcue.rl.checkpoint.policy_loader`` or adapts ``tipcue.rl.checkpoint.load_policy`` (an object with
 ``act_batch(obs, mask)``), on first use only.
 
+Trained policies shipped with the package (``tipcue/policies/trained/NAME.json`` + ``NAME.pt``, see
+:mod:`tipcue.rl.shipped`) are registered under their ``NAME`` (e.g. ``ring6``) when this module is
+imported; their weights are loaded (and torch imported) only when one is made.
+
 A policy may need a particular environment: :attr:`PolicySpec.env_overrides` holds the
 :class:`tipcue.EnvConfig` fields to set (the oracle's ``{"knowledge": "oracle"}``);
 :func:`config_for` applies them. A loaded policy object can carry its own ``env_overrides``.
@@ -18,7 +22,9 @@ from __future__ import annotations
 
 import dataclasses
 import importlib
+import json
 import re
+from pathlib import Path
 from types import MappingProxyType
 from typing import Any, Callable, Mapping
 
@@ -190,3 +196,29 @@ register_policy("scan-when-few", lambda n, seed, **o: ScanWhenFewPolicy(n, **o),
                 description="scan while fewer than k = 4 known upcoming targets, else greedy")
 register_policy("oracle", lambda n, seed, **o: OraclePolicy(n, **o), env_overrides=OraclePolicy.env_overrides,
                 description="greedy with every target known at its appearance (knowledge='oracle'): upper reference")
+
+
+#: Where the shipped trained policies live (inside the installed package).
+TRAINED_DIR = Path(__file__).resolve().parent / "trained"
+
+
+def _shipped_factory(card_path: Path):
+    def make(n_obs_targets, seed, **options):
+        return importlib.import_module("tipcue.rl.shipped").load_shipped(card_path, n_obs_targets, seed, **options)
+
+    return make
+
+
+def _register_shipped() -> None:
+    for card_path in sorted(TRAINED_DIR.glob("*.json")):
+        card = json.loads(card_path.read_text())
+        register_policy(card["name"], _shipped_factory(card_path), env_overrides=card.get("env_overrides", {}),
+                        description=card.get("description", "a trained policy shipped with tipcue"), replace=True)
+
+
+def shipped_policies() -> list[str]:
+    """Names of the trained policies shipped with the package."""
+    return sorted(json.loads(p.read_text())["name"] for p in TRAINED_DIR.glob("*.json"))
+
+
+_register_shipped()
