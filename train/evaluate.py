@@ -29,6 +29,9 @@ HEURISTICS = ("random", "greedy", "greedy-priority", "scan-when-few", "scan")
 
 def play(policy_name: str, env_fields: dict, seed: int) -> dict:
     import numpy as np
+    import torch
+
+    torch.set_num_threads(1)  # one small forward per decision: threads only add overhead here
 
     import tipcue
     from tipcue.policies import config_for, make_policy
