@@ -75,7 +75,9 @@ def test_demo_ground_track_facts_agree_with_physics(tmp_path):
     doc = json.loads(out.stdout)
     facts = doc["ground_track"]
     assert facts["n_satellites"] == 3
-    assert set(doc["episodes"]) == {"greedy", "random"}
+    from tipcue.demo import default_demo_policies
+
+    assert set(doc["episodes"]) == set(default_demo_policies()) >= {"greedy", "random"}
     for sat in facts["satellites"]:
         assert sat["max_abs_lat_deg"] == pytest.approx(60.0, abs=0.1)
         # Node regression: J2 secular theory (-1.5 n J2 (R/a)^2 cos i) within 2 %.
@@ -83,3 +85,48 @@ def test_demo_ground_track_facts_agree_with_physics(tmp_path):
         # The track moves west by (omega_E - RAAN rate) x nodal period each orbit.
         shift = math.degrees((OMEGA_EARTH_RAD_S - math.radians(sat["raan_rate_deg_per_day"]) / 86400) * sat["nodal_period_s"])
         assert sat["westward_shift_per_orbit_deg"] == pytest.approx(shift, abs=1e-3)
+
+
+def test_every_shipped_policy_loads_from_an_installed_wheel_and_plays(wheel, tmp_path):
+    """The trained policies ship in the wheel (weights + card + model card) and, from the unpacked
+    wheel alone, load by name, play an episode and refuse a mismatched env."""
+    from tipcue.policies.registry import TRAINED_DIR, shipped_policies
+
+    shipped = shipped_policies()
+    assert "ring6" in shipped  # the best Ring-6 policy ships with the package
+    names = set(zipfile.ZipFile(wheel).namelist())
+    for name in shipped:
+        card = json.loads((TRAINED_DIR / f"{name}.json").read_text())
+        for f in (card["weights"], f"{name}.json", f"{name}.md"):
+            assert f"tipcue/policies/trained/{f}" in names, f
+        assert (TRAINED_DIR / card["weights"]).stat().st_size < 5_000_000
+    zipfile.ZipFile(wheel).extractall(tmp_path / "site")
+    code = """
+import json, numpy as np, tipcue
+from tipcue.policies import make_policy, config_for
+from tipcue.policies.registry import shipped_policies, TRAINED_DIR
+out = {"dir": str(TRAINED_DIR), "ok": [], "refused": []}
+for name in shipped_policies():
+    policy = make_policy(name, 32, seed=0)
+    env = tipcue.parallel_env(config_for(name, tipcue.EnvConfig(n_satellites=2, episode_orbits=0.3,
+                                                                 target_rate_per_hour=1000.0), policy))
+    obs, infos = env.reset(seed=1)
+    while env.agents:
+        need = [a for a in env.agents if infos[a]["needs_action"]]
+        acts = policy(np.stack([obs[a]["observation"] for a in need]),
+                      {"action_mask": np.stack([obs[a]["action_mask"] for a in need])}) if need else []
+        obs, _, _, _, infos = env.step(dict(zip(need, (int(x) for x in acts))))
+    out["ok"].append([name, env.metrics()["total_reward"] >= 0.0])
+    try:
+        make_policy(name, 8)
+    except ValueError as exc:
+        out["refused"].append([name, str(exc)])
+print(json.dumps(out))
+"""
+    env = dict(os.environ, PYTHONPATH=str(tmp_path / "site"))
+    res = subprocess.run([sys.executable, "-c", code], env=env, cwd=tmp_path, capture_output=True, text=True,
+                         check=True)
+    doc = json.loads(res.stdout.strip().splitlines()[-1])
+    assert Path(doc["dir"]).is_relative_to(tmp_path / "site")
+    assert sorted(n for n, ok in doc["ok"] if ok) == shipped
+    assert sorted(n for n, msg in doc["refused"] if "n_obs_targets=32" in msg) == shipped

@@ -37,7 +37,7 @@ def exported(tmp_path_factory):
 def test_exported_policy_acts_as_the_checkpoint_and_is_small(exported):
     model, pt, js = exported
     card = json.loads(js.read_text())
-    assert card["env_overrides"] == {"n_obs_targets": 8} and card["network"]["hidden"] == [32, 32]
+    assert card["requires"] == {"n_obs_targets": 8} and card["network"]["hidden"] == [32, 32]
     policy = load_shipped(js, 8)
     env = tipcue.parallel_env(**ENV)
     obs, infos = env.reset(seed=4)
@@ -65,10 +65,12 @@ def test_registry_registers_every_card_in_the_trained_folder(exported, monkeypat
     registry._register_shipped()
     try:
         assert "tiny-test" in registry.shipped_policies()
-        assert registry.policy_env_overrides("tiny-test") == {"n_obs_targets": 8}
+        # requirements are checked, not applied: the env keeps the N the user chose
+        assert registry.policy_env_overrides("tiny-test") == {}
         cfg = registry.config_for("tiny-test", tipcue.EnvConfig(n_satellites=2))
-        assert cfg.n_obs_targets == 8
+        assert cfg.n_obs_targets == 32
         policy = make_policy("tiny-test", 8)
+        assert policy.requires == {"n_obs_targets": 8}
         env = tipcue.parallel_env(**ENV)
         obs, infos = env.reset(seed=0)
         while env.agents:

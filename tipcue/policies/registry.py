@@ -212,7 +212,9 @@ def _shipped_factory(card_path: Path):
 def _register_shipped() -> None:
     for card_path in sorted(TRAINED_DIR.glob("*.json")):
         card = json.loads(card_path.read_text())
-        register_policy(card["name"], _shipped_factory(card_path), env_overrides=card.get("env_overrides", {}),
+        # Its "requires" (e.g. n_obs_targets) are checked when the policy is made for an env, never
+        # applied to the env behind the user's back.
+        register_policy(card["name"], _shipped_factory(card_path),
                         description=card.get("description", "a trained policy shipped with tipcue"), replace=True)
 
 

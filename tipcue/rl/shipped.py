@@ -33,15 +33,16 @@ SHIPPED_FORMAT = "tipcue-policy-v1"
 class ShippedPolicy:
     """Batched policy ``policy(obs [M, D], {"action_mask": [M, A]}) -> actions [M]`` (argmax)."""
 
-    def __init__(self, name: str, net: PolicyNet, obs_dim: int, n_actions: int, env_overrides: dict):
+    def __init__(self, name: str, net: PolicyNet, obs_dim: int, n_actions: int, requires: dict):
         self.name = name
         self.net = net.eval()
         self.obs_dim = obs_dim
         self.n_actions = n_actions
-        self.env_overrides = dict(env_overrides)
+        #: EnvConfig settings the policy needs (checked, never applied behind the user's back)
+        self.requires = dict(requires)
 
     def _needs(self) -> str:
-        return ", ".join(f"{k}={v!r}" for k, v in self.env_overrides.items())
+        return ", ".join(f"{k}={v!r}" for k, v in self.requires.items())
 
     def __call__(self, obs, info) -> np.ndarray:
         obs = np.asarray(obs, dtype=np.float32)
@@ -59,7 +60,7 @@ class ShippedPolicy:
 def export_policy(checkpoint_path: str | os.PathLike, out_dir: str | os.PathLike, name: str,
                   card: dict[str, Any]) -> tuple[Path, Path]:
     """Write ``NAME.pt`` (policy weights) and ``NAME.json`` (``card`` plus the network's shape and the
-    env settings it needs) from a training checkpoint."""
+    env settings it requires, e.g. ``{"n_obs_targets": 32}``) from a training checkpoint."""
     state = ckpt.load_checkpoint(checkpoint_path)
     meta = state["model_meta"]
     cfg = state.get("config", {})
@@ -75,7 +76,7 @@ def export_policy(checkpoint_path: str | os.PathLike, out_dir: str | os.PathLike
         "weights": pt.name,
         "network": {"obs_dim": meta["obs_dim"], "n_actions": meta["n_actions"], "hidden": list(meta["hidden"]),
                     "activation": meta["activation"]},
-        "env_overrides": {"n_obs_targets": n_obs},
+        "requires": {"n_obs_targets": n_obs},
         "training_config": cfg,
         **card,
     }
@@ -95,7 +96,7 @@ def load_shipped(card_path: str | os.PathLike, n_obs_targets: int | None = None,
         raise ValueError(f"{card_path}: not a {SHIPPED_FORMAT} policy card")
     state = torch.load(card_path.parent / card["weights"], map_location="cpu", weights_only=True)
     meta = state["model_meta"]
-    needs = dict(card.get("env_overrides", {}))
+    needs = dict(card.get("requires", {}))
     if n_obs_targets is not None and "n_obs_targets" in needs and int(n_obs_targets) != int(needs["n_obs_targets"]):
         raise ValueError(
             f"policy {card['name']!r} needs EnvConfig(n_obs_targets={needs['n_obs_targets']}) (its observation is "
