@@ -18,17 +18,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 import tipcue  # noqa: E402
 from tipcue.policies import GreedyPolicy  # noqa: E402
+from tipcue.rollout import run_episode  # noqa: E402
 
 
 def episode(policy, fields, seed):
-    env = tipcue.parallel_env(**fields)
-    obs, infos = env.reset(seed=seed)
-    while env.agents:
-        need = [a for a in env.agents if infos[a]["needs_action"]]
-        acts = policy(np.stack([obs[a]["observation"] for a in need]),
-                      {"action_mask": np.stack([obs[a]["action_mask"] for a in need])}) if need else []
-        obs, _, _, _, infos = env.step(dict(zip(need, (int(x) for x in acts))))
-    return float(env.metrics()["total_reward"])
+    return float(run_episode(tipcue.parallel_env(**fields), policy, seed=seed)["total_reward"])
 
 
 def main():

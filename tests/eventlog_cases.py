@@ -15,8 +15,6 @@ import ast
 import json
 import sys
 
-import numpy as np
-
 #: (name, EnvConfig fields, policy name, seed)
 CASES = (
     ("ring6-free-greedy", dict(constellation="ring", n_satellites=6, comm="free", target_rate_per_hour=1000.0,
@@ -36,15 +34,10 @@ def play(fields: dict, policy_name: str, seed: int, **extra) -> dict:
     """Play one episode; its event log as plain lists (floats kept exact)."""
     import tipcue
     from tipcue.policies import make_policy
+    from tipcue.rollout import run_episode
 
     env = tipcue.parallel_env(**fields, **extra)
-    policy = make_policy(policy_name, seed=seed)
-    obs, infos = env.reset(seed=seed)
-    while env.agents:
-        deciding = [a for a in env.agents if infos[a]["needs_action"]]
-        acts = policy(np.stack([obs[a]["observation"] for a in deciding]),
-                      {"action_mask": np.stack([obs[a]["action_mask"] for a in deciding])})
-        obs, _, _, _, infos = env.step(dict(zip(deciding, np.asarray(acts).tolist())))
+    run_episode(env, make_policy(policy_name, seed=seed), seed=seed)
     tables = env.event_log.tables()
     return {name: [list(row.tolist()) for row in table] for name, table in tables.items()}
 

@@ -102,21 +102,17 @@ def test_every_shipped_policy_loads_from_an_installed_wheel_and_plays(wheel, tmp
         assert (TRAINED_DIR / card["weights"]).stat().st_size < 5_000_000
     zipfile.ZipFile(wheel).extractall(tmp_path / "site")
     code = """
-import json, numpy as np, tipcue
+import json, tipcue
 from tipcue.policies import make_policy, config_for
 from tipcue.policies.registry import shipped_policies, TRAINED_DIR
+from tipcue.rollout import run_episode
 out = {"dir": str(TRAINED_DIR), "ok": [], "refused": []}
 for name in shipped_policies():
     policy = make_policy(name, 32, seed=0)
     env = tipcue.parallel_env(config_for(name, tipcue.EnvConfig(n_satellites=2, episode_orbits=0.3,
                                                                  target_rate_per_hour=1000.0), policy))
-    obs, infos = env.reset(seed=1)
-    while env.agents:
-        need = [a for a in env.agents if infos[a]["needs_action"]]
-        acts = policy(np.stack([obs[a]["observation"] for a in need]),
-                      {"action_mask": np.stack([obs[a]["action_mask"] for a in need])}) if need else []
-        obs, _, _, _, infos = env.step(dict(zip(need, (int(x) for x in acts))))
-    out["ok"].append([name, env.metrics()["total_reward"] >= 0.0])
+    m = run_episode(env, policy, seed=1)
+    out["ok"].append([name, m["total_reward"] >= 0.0 and m["decisions"] > 0])
     try:
         make_policy(name, 8)
     except ValueError as exc:

@@ -18,6 +18,7 @@ from tipcue.policies import make_policy, registry
 from tipcue.rl.bc import clone, collect_teacher_data, save_cloned
 from tipcue.rl.config import make_config
 from tipcue.rl.shipped import export_policy, load_shipped
+from tipcue.rollout import run_episode
 
 REPO = Path(__file__).resolve().parents[1]
 ENV = dict(constellation="ring", n_satellites=2, target_rate_per_hour=1000.0, episode_orbits=0.3, n_obs_targets=8)
@@ -71,13 +72,7 @@ def test_registry_registers_every_card_in_the_trained_folder(exported, monkeypat
         assert cfg.n_obs_targets == 32
         policy = make_policy("tiny-test", 8)
         assert policy.requires == {"n_obs_targets": 8}
-        env = tipcue.parallel_env(**ENV)
-        obs, infos = env.reset(seed=0)
-        while env.agents:
-            need = [a for a in env.agents if infos[a]["needs_action"]]
-            acts = policy(np.stack([obs[a]["observation"] for a in need]),
-                          {"action_mask": np.stack([obs[a]["action_mask"] for a in need])}) if need else []
-            obs, _, _, _, infos = env.step(dict(zip(need, (int(x) for x in acts))))
+        assert run_episode(tipcue.parallel_env(**ENV), policy, seed=0)["decisions"] > 0
         with pytest.raises(ValueError, match="n_obs_targets"):
             make_policy("tiny-test", 32)
     finally:

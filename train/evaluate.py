@@ -28,31 +28,21 @@ HEURISTICS = ("random", "greedy", "greedy-priority", "scan-when-few", "scan")
 
 
 def play(policy_name: str, env_fields: dict, seed: int) -> dict:
-    import numpy as np
     import torch
 
     torch.set_num_threads(1)  # one small forward per decision: threads only add overhead here
 
     import tipcue
     from tipcue.policies import config_for, make_policy
+    from tipcue.rollout import run_episode
 
     policy = make_policy(policy_name, env_fields.get("n_obs_targets", 32), seed=seed)
     cfg = config_for(policy_name, tipcue.EnvConfig(**env_fields), policy)
-    env = tipcue.parallel_env(cfg)
-    obs, infos = env.reset(seed=seed)
-    t0 = time.perf_counter()
-    decisions = 0
-    while env.agents:
-        need = [a for a in env.agents if infos[a]["needs_action"]]
-        acts = policy(np.stack([obs[a]["observation"] for a in need]),
-                      {"action_mask": np.stack([obs[a]["action_mask"] for a in need])}) if need else []
-        decisions += len(need)
-        obs, _, _, _, infos = env.step(dict(zip(need, (int(x) for x in acts))))
-    m = env.metrics()
+    m = run_episode(tipcue.parallel_env(cfg), policy, seed=seed)
     return dict(policy=policy_name, seed=seed, total_reward=float(m["total_reward"]),
                 rate=float(m["target_rate_per_hour"]), imaged_pct=float(m["imaged_pct"]),
-                known_pct=float(m["known_pct"]), scan_fraction=float(m["scan_fraction"]), decisions=decisions,
-                wall_s=time.perf_counter() - t0)
+                known_pct=float(m["known_pct"]), scan_fraction=float(m["scan_fraction"]),
+                decisions=int(m["decisions"]), wall_s=float(m["wall_s"]))
 
 
 def summarize(rows: list[dict], reference: str | None) -> dict:

@@ -33,7 +33,7 @@ from .sim import (
     Trajectory,
     random_initial_state,
 )
-from .profiles import ATTITUDE_FIELDS, ATTITUDE_PROFILES, DEFAULT_PROFILE, attitude_config, flat_attitude_settings
+from .profiles import ATTITUDE_FIELDS, ATTITUDE_PROFILES, DEFAULT_PROFILE, attitude_config
 from .slew import SlewResult, slew
 
 __all__ = [
@@ -68,7 +68,6 @@ __all__ = [
     "ATTITUDE_PROFILES",
     "DEFAULT_PROFILE",
     "attitude_config",
-    "flat_attitude_settings",
     "SlewResult",
     "slew",
 ]

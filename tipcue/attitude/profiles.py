@@ -102,10 +102,3 @@ def attitude_config(profile: str = DEFAULT_PROFILE, **overrides) -> AttitudeConf
         given = ", ".join(f"{k}={v!r}" for k, v in overrides.items() if v is not None)
         raise ValueError(f"{exc} (profile {profile!r}{'; settings given: ' + given if given else ''})") from None
 
-
-def flat_attitude_settings(config: AttitudeConfig) -> dict:
-    """``config`` as its flat settings (the inverse of :func:`attitude_config`)."""
-    out = {}
-    for name, (where, attr) in ATTITUDE_FIELDS.items():
-        out[name] = getattr(config if where == "config" else config.gains, attr)
-    return out

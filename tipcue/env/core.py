@@ -74,13 +74,10 @@ class TipCueSimulation:
         self.episode_s = float(config.episode_orbits * self.constellation.period_s[0])
         self.k_final = int(math.floor(self.episode_s / tc + 1e-9))
 
-        def steps(seconds: float, name: str) -> int:
-            return control_steps(seconds, tc, name)
-
-        self._k_warmup = steps(config.scan_warmup_s, "scan_warmup_s")
-        self._k_active = steps(config.scan_active_s, "scan_active_s")
-        self._k_processing = steps(config.scan_processing_s, "scan_processing_s")
-        self._k_comm = steps(config.comm_period_s, "comm_period_s") if config.comm != "none" else 0
+        self._k_warmup = control_steps(config.scan_warmup_s, tc, "scan_warmup_s")
+        self._k_active = control_steps(config.scan_active_s, tc, "scan_active_s")
+        self._k_processing = control_steps(config.scan_processing_s, tc, "scan_processing_s")
+        self._k_comm = control_steps(config.comm_period_s, tc, "comm_period_s") if config.comm != "none" else 0
         self._scan_tol_mrp = math.tan(math.radians(config.scan_nadir_tolerance_deg) / 4.0)
         self._base_constellation = self.constellation
         self._ephemeris_duration_s = self.episode_s + 2 * tc
@@ -100,12 +97,9 @@ class TipCueSimulation:
         self.theta0_rad = earth_rotation_angle_rad(epoch_utc)
         self.raan_offset_rad = float(raan_offset_rad)
         self.arg_lat_offset_rad = float(arg_lat_offset_rad)
-        if raan_offset_rad == 0.0 and arg_lat_offset_rad == 0.0:
-            self.constellation = self._base_constellation
-        else:
-            self.constellation = self._base_constellation.shifted(raan_offset_rad, arg_lat_offset_rad)
-        self._r0, self._v0 = self.constellation.initial_state_eci()
-        self.ephemeris = Ephemeris.compute(self._r0, self._v0, self._ephemeris_duration_s, j2=cfg.j2, drag=cfg.drag)
+        self.constellation = self._base_constellation.shifted(raan_offset_rad, arg_lat_offset_rad)
+        r0_eci_m, v0_eci_m_s = self.constellation.initial_state_eci()
+        self.ephemeris = Ephemeris.compute(r0_eci_m, v0_eci_m_s, self._ephemeris_duration_s, j2=cfg.j2, drag=cfg.drag)
         self.attitude.set_orbit(self.ephemeris, self.theta0_rad)
 
     def reset(self, episode_seed: np.random.SeedSequence) -> None:
