@@ -1,0 +1,47 @@
+#!/usr/bin/env bash
+# The shipped paper policies' recipe, one policy per call, resumable step by step:
+#   behaviour cloning of greedy -> PPO fine-tuning -> held-out evaluation -> export.
+# A step whose output exists is skipped; an interrupted PPO run resumes from its run folder.
+#
+#   train/paper_recipe.sh NAME CONSTELLATION S [BC_EPISODES] [PPO_FRAMES] [EVAL_EPISODES]
+#   train/paper_recipe.sh string6 string 6 20 150000 8
+#
+# Env: the defaults of tipcue.EnvConfig (the paper's configuration), 15-orbit episodes, rate
+# U[100, 1000]/h per episode, free communication; networks 2 x 256 (the smoke preset's PPO).
+# Held-out evaluation seeds 900000.. (training uses the run's seed 0 streams and 10000..).
+set -euo pipefail
+name=$1; constellation=$2; sats=$3
+bc_episodes=${4:-20}; ppo_frames=${5:-150000}; eval_episodes=${6:-8}
+py=${PYTHON:-python}
+here=$(cd "$(dirname "$0")/.." && pwd)
+cd "$here"
+env_args=(--constellation "$constellation" --n-satellites "$sats" --episode-orbits 15 --target-rate-per-hour none)
+bc=runs/bc-greedy-$name/checkpoint.pt
+run=runs/$name-bc-ppo
+mkdir -p runs docs/eval
+
+if [ ! -f "$bc" ]; then
+  echo "[$(date -u +%T)] $name: behaviour cloning ($bc_episodes greedy episodes)"
+  $py train/bc.py --preset smoke "${env_args[@]}" --teacher greedy --episodes "$bc_episodes" --epochs 30 --out "$bc"
+fi
+
+if [ -f "$run/done" ]; then
+  :
+elif [ -f "$run/checkpoint.pt" ]; then
+  echo "[$(date -u +%T)] $name: resuming PPO from $run"
+  $py train/ppo.py --resume "$run" --total-frames "$ppo_frames" --no-progress --eval-episodes 0
+else
+  echo "[$(date -u +%T)] $name: PPO from the clone ($ppo_frames frames)"
+  $py train/ppo.py --preset smoke "${env_args[@]}" --init-from "$bc" --lr 1e-4 --total-frames "$ppo_frames" \
+      --keep-checkpoints --no-progress --eval-episodes 0 --run-dir "$run"
+fi
+touch "$run/done"
+
+ev=docs/eval/${name}_heldout.json
+if [ ! -f "$ev" ]; then
+  echo "[$(date -u +%T)] $name: evaluation on $eval_episodes held-out episodes"
+  $py train/evaluate.py --policies "checkpoint:$run/checkpoint.pt" "checkpoint:$bc" greedy scan-when-few random \
+      --constellation "$constellation" --sats "$sats" --episode-orbits 15 --episodes "$eval_episodes" \
+      --first-seed 900000 --jobs 2 --out "$ev"
+fi
+echo "[$(date -u +%T)] $name: done"
