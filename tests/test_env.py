@@ -100,9 +100,10 @@ def test_episode_truncates_every_agent_with_metrics():
     trace, infos = _run_episode(env, RandomPolicy(seed=1), seed=0)
     assert env.agents == []
     assert all(not i["needs_action"] for i in infos.values())
-    m = infos["sat_0"]["episode_metrics"]
+    m = env.metrics()
     assert m["t_s"] == pytest.approx(env.sim.k_final * 1.0)
-    assert m == infos["sat_1"]["episode_metrics"]
+    # The final infos have the same numeric keys as every other step (no nested dicts).
+    assert all(set(i) == {"needs_action", "dt", "t"} for i in infos.values())
     with pytest.raises(RuntimeError, match="reset"):
         env.step({})
 
@@ -310,7 +311,7 @@ def test_rewards_sum_to_the_priorities_of_unique_images():
     imaged = sim.ledger.imaged
     assert imaged.sum() > 10
     assert total == pytest.approx(sim.targets.priority[imaged].sum(), rel=1e-12)
-    assert infos["sat_0"]["episode_metrics"]["total_reward"] == pytest.approx(total, rel=1e-12)
+    assert env.metrics()["total_reward"] == pytest.approx(total, rel=1e-12)
     # Rewards arrive with images only.
     per_agent = {a: 0.0 for a in env.possible_agents}
     for _, r, _, _ in trace:

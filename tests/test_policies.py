@@ -39,7 +39,7 @@ def _play(env, policy, seed, check=None):
                 check(o, m, acts)
             actions = dict(zip(need, (int(x) for x in acts)))
         obs, rew, term, trunc, infos = env.step(actions)
-    return infos[env.possible_agents[0]]["episode_metrics"]
+    return env.metrics()
 
 
 def _episode_reward(policy_name, seed=0, n_satellites=6, orbits=1.0, rate=1000.0, comm="free"):
@@ -190,7 +190,7 @@ def test_oracle_mode_every_appeared_target_is_known_to_every_satellite(comm):
                       {"action_mask": np.stack([obs[a]["action_mask"] for a in need])}) if need else []
         obs, _, _, _, infos = env.step(dict(zip(need, (int(x) for x in acts))))
     assert checked > 20
-    m = infos["sat_0"]["episode_metrics"]
+    m = env.metrics()
     assert m["known_pct"] == 100.0 and m["unique_images"] > 0
     assert all(x == -1 for x in m["scanner"])  # nobody had to scan anything
     tables = env.event_log.tables()

@@ -41,7 +41,7 @@ def run_episode(env: TipCueParallelEnv, policy, seed: int | None = None, progres
             last_t = t
     if bar is not None:
         bar.close()
-    metrics = dict(infos[env.possible_agents[0]]["episode_metrics"])
+    metrics = env.metrics()
     metrics.update(wall_s=time.perf_counter() - t0, reset_wall_s=t_reset, steps=steps)
     return metrics
 

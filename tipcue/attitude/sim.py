@@ -50,6 +50,11 @@ DIVERGED_BODY_RATE_RAD_S = 10.0
 #: Ground targets must lie within this distance of the spherical Earth's surface [m].
 TARGET_ALTITUDE_TOLERANCE_M = 50_000.0
 
+#: MuJoCo state saved by a copy: all that ``mj_step`` reads (bit-for-bit continuation).
+_MJ_STATE = mujoco.mjtState.mjSTATE_INTEGRATION
+#: Attributes bound to one process's MjModel / MjData: rebuilt on unpickling, never pickled.
+_MUJOCO_BOUND = ("model", "data", "_m_address", "_d_address", "_mj_step_address", "_qpos", "_qvel", "_ctrl")
+
 BACKENDS = ("auto", "numba", "numba-pyloop", "numpy")
 #: The numpy back-end computes references for this many upcoming steps at a time.
 NUMPY_REFERENCE_BLOCK_STEPS = 512
@@ -268,7 +273,6 @@ class AttitudeSim:
         self.theta0_rad = _finite_real("theta0_rad", theta0_rad, -1e6, 1e6, "rad")
 
         self.backend = cfg.resolved_backend()
-        self._mj_step_address = K.mj_step_address() if self.backend == "numba" else None
         g = cfg.gains
         params = np.zeros(K.N_PARAMS)
         params[K.P_K1], params[K.P_K3], params[K.P_OMEGA_MAX] = g.K1, g.K3, g.omega_max_rad_s
@@ -284,11 +288,7 @@ class AttitudeSim:
         params[K.P_DIVERGE_RATE] = DIVERGED_BODY_RATE_RAD_S
         self._params = params
 
-        self._m_address = self.model._address
-        self._d_address = self.data._address
-        self._qpos = self.data.qpos
-        self._qvel = self.data.qvel
-        self._ctrl = self.data.ctrl
+        self._bind_mujoco()
         self._modes = np.full(n, int(PointingMode.HOLD), dtype=np.int64)
         self._target_ecef = np.full((n, 3), np.nan)
         self._hold_sigma = np.zeros((n, 3))
@@ -299,6 +299,42 @@ class AttitudeSim:
         self._no_stop = np.zeros(n, dtype=np.bool_)
         self._stack_ephemeris()
         self.reset(np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3)))
+
+    def _bind_mujoco(self) -> None:
+        """The raw addresses and array views of ``self.model`` / ``self.data`` the stepping loop uses."""
+        self._m_address = self.model._address
+        self._d_address = self.data._address
+        self._mj_step_address = K.mj_step_address() if self.backend == "numba" else None
+        self._qpos = self.data.qpos
+        self._qvel = self.data.qvel
+        self._ctrl = self.data.ctrl
+
+    # ------------------------------------------------------------------ copies (pickle, deepcopy)
+    def __getstate__(self) -> dict:
+        """Everything but what is bound to this process's MuJoCo objects; MuJoCo's whole integration
+        state (time, qpos, qvel, act, ctrl, warm start, ...) goes as one array (``mj_getState``)."""
+        state = {k: v for k, v in self.__dict__.items() if k not in _MUJOCO_BOUND}
+        buf = np.empty(mujoco.mj_stateSize(self.model, _MJ_STATE))
+        mujoco.mj_getState(self.model, self.data, buf, _MJ_STATE)
+        state["_mj_state"] = buf
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        """Rebuild the MuJoCo model and data, restore their state, rebind the views: the copy steps
+        on its own and continues exactly where the original was."""
+        state = dict(state)
+        buf = state.pop("_mj_state")
+        self.__dict__.update(state)
+        cfg = self.config
+        self.model = build_model(
+            self.n_satellites,
+            physics_step_s=cfg.physics_step_s,
+            wheel_max_torque_N_m=cfg.wheel_max_torque_N_m,
+            xml_path=self._xml_path,
+        )
+        self.data = mujoco.MjData(self.model)
+        mujoco.mj_setState(self.model, self.data, buf, _MJ_STATE)
+        self._bind_mujoco()
 
     def _check_ephemeris(self, ephemeris) -> None:
         if ephemeris is None:

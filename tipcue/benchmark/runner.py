@@ -168,7 +168,7 @@ def run_cell(cell: Cell, reuse_env: bool = True) -> tuple[dict, dict]:
             actions = dict(zip(need, acts.tolist()))
         obs, _, _, _, infos = env.step(actions)
     wall = time.perf_counter() - t0
-    metrics = infos[agents[0]]["episode_metrics"]
+    metrics = env.metrics()
     row, details = _row_from_metrics(cell, metrics, config.knowledge)
     row.update(
         wall_s=wall, construct_wall_s=construct_s, reset_wall_s=t_reset, policy_calls=timed.calls,

@@ -5,5 +5,9 @@ from .gym_env import TipCueGymEnv
 from .metrics import episode_metrics
 from .observation import ObsLayout
 from .parallel import TipCueParallelEnv, agent_name
+from .views import ObservationOnlyParallelEnv
 
-__all__ = ["EnvConfig", "TipCueGymEnv", "TipCueParallelEnv", "ObsLayout", "agent_name", "episode_metrics"]
+__all__ = [
+    "EnvConfig", "ObservationOnlyParallelEnv", "TipCueGymEnv", "TipCueParallelEnv", "ObsLayout", "agent_name",
+    "episode_metrics",
+]

@@ -16,7 +16,7 @@ from ..orbit.propagator import DragModel
 CONSTELLATIONS = ("ring", "string", "walker")
 KNOWLEDGE_MODES = ("scan", "oracle")
 INITIAL_ATTITUDES = ("random", "nadir")
-RENDER_MODES = (None, "rgb_array")
+RENDER_MODES = (None, "rgb_array", "rgb_array_list")
 DEFAULT_INCLINATION_DEG = {"ring": 90.0, "string": 60.0, "walker": 53.0}
 
 
@@ -82,7 +82,10 @@ class EnvConfig:
     seed: int | None = None
     observe_all: bool = False  # refresh busy agents' observations at every step too
     knowledge: str = "scan"  # "scan" (the paper) or "oracle": every target is known to all at appearance
-    render_mode: str | None = None  # None or "rgb_array"
+    # None, "rgb_array" (render() draws the instant now) or "rgb_array_list" (render() returns the
+    # frames drawn every render_interval_s of simulated time since the last render() or reset()).
+    render_mode: str | None = None
+    render_interval_s: float = 30.0
     # Instruments.
     min_elevation_deg: float = 58.0
     scan_radius_km: float = 500.0
@@ -172,7 +175,9 @@ class EnvConfig:
             tc = self.attitude_config.control_period_s  # validates every attitude field once, here
         except ValueError as exc:
             raise ValueError(f"EnvConfig (attitude settings): {exc}") from None
-        for name in ("scan_warmup_s", "scan_active_s", "scan_processing_s") + (("comm_period_s",) if self.comm != "none" else ()):
+        _real(self.render_interval_s, "render_interval_s", 0.0, 86400.0, low_open=True, unit="s")
+        names = ("scan_warmup_s", "scan_active_s", "scan_processing_s", "render_interval_s")
+        for name in names + (("comm_period_s",) if self.comm != "none" else ()):
             control_steps(getattr(self, name), tc, name)
         if not isinstance(self.j2, bool):
             raise ValueError(f"EnvConfig.j2 must be a bool, got {self.j2!r}")

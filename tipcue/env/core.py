@@ -88,6 +88,11 @@ class TipCueSimulation:
         else:  # the ephemeris does not depend on the episode's random draws: compute it once
             self._set_geometry(config.epoch_utc, 0.0, 0.0)
         self.k = 0
+        # Frames at a steady simulated rate (render_mode "rgb_array_list"): every frame_period_k
+        # control periods run() stops (an instant with nothing scheduled changes nothing) and calls
+        # on_frame(); set by the env, off (0) otherwise.
+        self.frame_period_k = 0
+        self.on_frame = None
 
     # ------------------------------------------------------------------ episode set-up
     def _set_geometry(self, epoch_utc, raan_offset_rad: float, arg_lat_offset_rad: float) -> None:
@@ -268,6 +273,8 @@ class TipCueSimulation:
         rewards = np.zeros(self.n_satellites)
         while True:
             k_next = self._next_event()
+            if self.frame_period_k:
+                k_next = min(k_next, (self.k // self.frame_period_k + 1) * self.frame_period_k)
             k1 = self.k + 1
             watch = (self.kind == IMAGE) & (self.k_open <= k1) & (self.k_last >= k1)
             active = self._active_scanners(k1)
@@ -289,7 +296,10 @@ class TipCueSimulation:
                 # this (processed) instant; its first chance to image is the next one.
                 steps = self.attitude.advance(1)
             self.k += steps
-            if self._process_instant(rewards):
+            stop = self._process_instant(rewards)
+            if self.frame_period_k and self.k % self.frame_period_k == 0:
+                self.on_frame()
+            if stop:
                 return rewards
 
     def _active_scanners(self, k: int) -> np.ndarray:

@@ -17,10 +17,14 @@ class TipCueGymEnv(gymnasium.Env):
     (see :mod:`tipcue.policies`). ``step`` returns when the learner must decide again (or at the
     end of the episode); its reward sums what the learner received meanwhile, ``info["dt"]`` is the
     simulated time the action took and ``info["action_mask"]`` (also ``action_masks()``) the mask of
-    the new observation. Observations are the flat 12 + 7N floats of the parallel env.
+    the new observation; the last step's info also holds ``episode_metrics`` (as :meth:`metrics`).
+    Observations are the flat 12 + 7N floats of the parallel env.
+
+    Through Gymnasium wrappers (``gymnasium.make`` adds some), reach the mask with
+    ``env.get_wrapper_attr("action_masks")()`` or ``env.unwrapped.action_masks()``.
     """
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 15}
+    metadata = {"render_modes": ["rgb_array", "rgb_array_list"], "render_fps": 15}
 
     def __init__(self, config: EnvConfig | None = None, *, learner: int = 0, peer_policy=None, **overrides):
         self.parallel = TipCueParallelEnv(config, **overrides)
@@ -61,15 +65,22 @@ class TipCueGymEnv(gymnasium.Env):
             more, done = self._advance_peers()
             reward += more
         obs_l, info_l = self._learner_view()
+        if done:
+            info_l["episode_metrics"] = self.parallel.metrics()
         return obs_l, reward, False, done, info_l
 
     def render(self):
-        """The parallel env's frame (``render_mode="rgb_array"``), centred on the learner by default."""
+        """The parallel env's frame (``"rgb_array"``) or frames at a steady simulated rate since the
+        last call (``"rgb_array_list"``), centred on the learner by default."""
         self.parallel.render_options.setdefault("sat", self.learner)
         return self.parallel.render()
 
     def close(self):
         self.parallel.close()
+
+    def metrics(self) -> dict:
+        """The episode's metrics so far (the whole constellation's; see ``TipCueParallelEnv.metrics``)."""
+        return self.parallel.metrics()
 
     def action_masks(self) -> np.ndarray:
         """Boolean mask of the learner's legal-and-useful actions (maskable-PPO convention)."""
@@ -100,4 +111,5 @@ class TipCueGymEnv(gymnasium.Env):
         o = self._obs[self._agent]
         self._mask = o["action_mask"]
         info = dict(self._infos[self._agent])
+        info["action_mask"] = self._mask
         return o["observation"], info

@@ -10,7 +10,7 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
-from .config import EnvConfig
+from .config import EnvConfig, control_steps
 from .core import TipCueSimulation
 from .metrics import episode_metrics
 
@@ -24,16 +24,19 @@ class TipCueParallelEnv(ParallelEnv):
 
     ``step(actions)`` uses the actions of the agents that must decide (``infos[agent]["needs_action"]``)
     and ignores the others' entries; it simulates until at least one agent's action ends. Each
-    agent's info carries ``needs_action``, ``dt`` (simulated seconds since its last decision), ``t``
-    (the clock) and ``action_mask``. Rewards are those received during the step. After
-    ``episode_orbits`` orbits every agent is truncated and its final info holds ``episode_metrics``.
+    agent's observation is ``{"observation": [12 + 7N] float32, "action_mask": [N + 1] int8}``; its
+    info carries exactly ``needs_action`` (bool), ``dt`` (simulated seconds since its last decision)
+    and ``t`` (the clock), the same three numeric keys at every step, so that readers which turn
+    infos into arrays (TorchRL's ``PettingZooWrapper``) work. Rewards are those received during the
+    step. After ``episode_orbits`` orbits every agent is truncated; the episode's metrics are
+    :meth:`metrics` (a dict, also available at any time during the episode).
 
     Observations are refreshed for the agents that must decide (and for every agent at reset and at
     the end of the episode); an agent that is busy keeps the observation of its last decision, which
     it does not act on. ``EnvConfig(observe_all=True)`` refreshes every agent at every step instead.
     """
 
-    metadata = {"name": "tipcue_v0", "render_modes": ["rgb_array"], "render_fps": 15, "is_parallelizable": True}
+    metadata = {"name": "tipcue_v0", "render_modes": ["rgb_array", "rgb_array_list"], "render_fps": 15, "is_parallelizable": True}
 
     def __init__(self, config: EnvConfig | None = None, **overrides):
         if config is None:
@@ -48,7 +51,12 @@ class TipCueParallelEnv(ParallelEnv):
         # (OpenGL context, render model, textures) is made on the first render() call, never before.
         self.render_options: dict = {}
         self._renderer = None
+        self._frames: list[np.ndarray] = []
         self.sim = TipCueSimulation(config)
+        if self.render_mode == "rgb_array_list":
+            sim = self.sim
+            sim.frame_period_k = control_steps(config.render_interval_s, sim.control_period_s, "render_interval_s")
+            sim.on_frame = self._capture_frame
         n = self.sim.n_satellites
         self.possible_agents = [agent_name(i) for i in range(n)]
         self._index = {a: i for i, a in enumerate(self.possible_agents)}
@@ -62,6 +70,15 @@ class TipCueParallelEnv(ParallelEnv):
         self._seed_seq = np.random.SeedSequence(config.seed)
         self._obs = None
         self._mask = None
+
+    # ------------------------------------------------------------------ copies (pickle, deepcopy)
+    def __getstate__(self) -> dict:
+        """A copy (pickle, ``copy.deepcopy``) is an independent env in the same state, mid-episode
+        included: the MuJoCo simulation is rebuilt and restored (see ``AttitudeSim.__getstate__``).
+        The renderer (an OpenGL context) is not copied; the copy makes its own on its first render()."""
+        state = dict(self.__dict__)
+        state["_renderer"] = None
+        return state
 
     # ------------------------------------------------------------------ spaces
     def observation_space(self, agent):
@@ -86,6 +103,9 @@ class TipCueParallelEnv(ParallelEnv):
         (episode_seed,) = self._seed_seq.spawn(1)
         self.sim.reset(episode_seed)
         self.agents = list(self.possible_agents)
+        if self.render_mode == "rgb_array_list":
+            self._frames = []
+            self._capture_frame()
         self._obs, self._mask = self.sim.observe(np.arange(self.sim.n_satellites))
         return self._observations(), self._infos()
 
@@ -124,16 +144,16 @@ class TipCueParallelEnv(ParallelEnv):
         trunc = {a: sim.truncated for a in self.possible_agents}
         term = {a: False for a in self.possible_agents}
         if sim.truncated:
-            metrics = episode_metrics(sim)
-            for a in self.possible_agents:
-                infos[a]["episode_metrics"] = metrics
             self.agents = []
         return obs, rew, term, trunc, infos
 
     def render(self):
         """With ``render_mode="rgb_array"``: a ``uint8 [height, width, 3]`` frame of the episode now
         (MuJoCo's offscreen renderer; ``self.render_options``: ``camera`` "chase" | "boresight" |
-        "both", ``sat``, ``width``, ``height``, ``markers``). Without a render mode: warns, returns None.
+        "both", ``sat``, ``width``, ``height``, ``markers``). With ``"rgb_array_list"``: the list of
+        frames drawn at reset and then every ``EnvConfig.render_interval_s`` of simulated time since
+        the previous render() call (a steady simulated rate, however long the steps are; drawing them
+        does not change the episode). Without a render mode: warns, returns None.
 
         The renderer lives in :mod:`tipcue.render`, a layer above this one: it is imported and built
         here on the first call only, so an environment that never renders never loads it.
@@ -143,11 +163,20 @@ class TipCueParallelEnv(ParallelEnv):
                 "tipcue: render() called without a render_mode; make the env with render_mode='rgb_array'"
             )
             return None
+        if self.render_mode == "rgb_array_list":
+            frames, self._frames = self._frames, []
+            return frames
+        return self._draw()
+
+    def _draw(self) -> np.ndarray:
         if self._renderer is None:
             import importlib
 
             self._renderer = importlib.import_module("tipcue.render.env_view").EnvRenderer(self)
         return self._renderer.render()
+
+    def _capture_frame(self) -> None:
+        self._frames.append(self._draw())
 
     def close(self):
         if self._renderer is not None:
@@ -169,13 +198,12 @@ class TipCueParallelEnv(ParallelEnv):
                 "needs_action": bool(sim.deciding[i]) and not sim.truncated,
                 "dt": float(dt[i]),
                 "t": t,
-                "action_mask": self._mask[i],
             }
             for i, a in enumerate(self.possible_agents)
         }
 
     def metrics(self) -> dict:
-        """Episode metrics so far (also in every agent's final info)."""
+        """The episode's metrics so far (a dict; after the last step, the whole episode's)."""
         return episode_metrics(self.sim)
 
     @property

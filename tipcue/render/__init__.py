@@ -36,6 +36,7 @@ _LAZY = {
     "render_slew": "slew",
     "SlewMovie": "slew",
     "write_video": "video",
+    "RecordVideo": "record",
     "constellation_figure": "figure",
     "save_constellation_figure": "figure",
 }

@@ -1,9 +1,10 @@
 """TorchRL ``EnvBase`` adapter of an asynchronous PettingZoo ``ParallelEnv`` (tipcue's contract).
 
-Why not ``torchrl.envs.PettingZooWrapper``: it sends actions for every agent, drops the rewards
-of agents that have no observation and resets on a missing agent; an asynchronous semi-MDP needs
-the opposite. This adapter keeps one fixed slot per agent (``possible_agents`` order) and
-exposes, for every step, under the group key (``"agents"`` by default):
+TorchRL's own ``PettingZooWrapper`` also plays tipcue's env (README, "Use it from your library"):
+it reports who decides in ``(group, "info", "needs_action")`` and leaves the masking to the user.
+This adapter is the one tipcue's trainer uses: one fixed slot per agent (``possible_agents``
+order), the deciding agents as ``mask``, float64 rewards and clocks, and, for every step, under
+the group key (``"agents"`` by default):
 
 ====================  ==============  ========  ===============================================
 key                   shape           dtype     meaning
