@@ -251,3 +251,32 @@ def test_record_video_writes_a_playable_steady_rate_file(tmp_path):
     n_expected = env.unwrapped.parallel.sim.k_final // 20 + 1
     assert frames.shape[1:] == (48, 64, 3)
     assert frames.shape[0] >= n_expected - 1 > 3 * steps  # many frames per decision (moviepy may drop the last)
+
+
+# ---------------------------------------------------------------------- PettingZoo's own tests, Gymnasium vector envs
+def test_pettingzoo_seed_and_aec_tests():
+    from pettingzoo.test import api_test, parallel_seed_test
+    from pettingzoo.utils.conversions import parallel_to_aec
+
+    parallel_seed_test(lambda: tipcue.parallel_env(n_satellites=2, episode_orbits=0.05), num_cycles=50)
+    api_test(parallel_to_aec(tipcue.parallel_env(n_satellites=2, episode_orbits=0.05)), num_cycles=60)
+
+
+def test_gymnasium_vector_envs_and_common_wrappers():
+    from gymnasium.wrappers import ClipReward, NormalizeObservation, RecordEpisodeStatistics, TimeLimit
+
+    def make():
+        env = gymnasium.make(tipcue.GYM_ENV_ID, n_satellites=2, episode_orbits=0.1)
+        return ClipReward(NormalizeObservation(RecordEpisodeStatistics(TimeLimit(env, 500))), 0.0, 1.0)
+
+    for vec_cls in (gymnasium.vector.SyncVectorEnv, gymnasium.vector.AsyncVectorEnv):
+        vec = vec_cls([make, make])
+        obs, _ = vec.reset(seed=[0, 1])
+        assert obs.shape == (2, 236) and not np.array_equal(obs[0], obs[1])
+        finished = 0
+        for _ in range(60):
+            obs, rew, term, trunc, info = vec.step(np.full(2, 32))
+            finished += int(np.sum(term | trunc))
+            assert np.all((rew >= 0) & (rew <= 1))
+        assert finished >= 2  # both reached the episode's end (then autoreset)
+        vec.close()
