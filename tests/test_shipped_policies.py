@@ -38,7 +38,7 @@ def exported(tmp_path_factory):
 def test_exported_policy_acts_as_the_checkpoint_and_is_small(exported):
     model, pt, js = exported
     card = json.loads(js.read_text())
-    assert card["requires"] == {"n_obs_targets": 8} and card["network"]["hidden"] == [32, 32]
+    assert card["requires"] == {"n_obs_targets": 8, "observation": "paper"} and card["network"]["hidden"] == [32, 32]
     policy = load_shipped(js, 8)
     env = tipcue.parallel_env(**ENV)
     obs, infos = env.reset(seed=4)
@@ -56,8 +56,11 @@ def test_mismatched_env_is_refused_with_the_settings_it_needs(exported):
     with pytest.raises(ValueError, match=r"needs EnvConfig\(n_obs_targets=8\)"):
         load_shipped(js, 32)
     policy = load_shipped(js)
-    with pytest.raises(ValueError, match=r"EnvConfig\(n_obs_targets=8\)"):
+    with pytest.raises(ValueError, match=r"EnvConfig\(n_obs_targets=8, observation='paper'\)"):
         policy(np.zeros((1, 12 + 7 * 32), np.float32), {"action_mask": np.ones((1, 33), np.int8)})
+    # The plus observation has the same N but a longer vector: refused with the same message.
+    with pytest.raises(ValueError, match=r"observation='paper'"):
+        policy(np.zeros((1, 12 + 7 * 8 + 4 + 8), np.float32), {"action_mask": np.ones((1, 9), np.int8)})
 
 
 def test_registry_registers_every_card_in_the_trained_folder(exported, monkeypatch):
@@ -71,7 +74,7 @@ def test_registry_registers_every_card_in_the_trained_folder(exported, monkeypat
         cfg = registry.config_for("tiny-test", tipcue.EnvConfig(n_satellites=2))
         assert cfg.n_obs_targets == 32
         policy = make_policy("tiny-test", 8)
-        assert policy.requires == {"n_obs_targets": 8}
+        assert policy.requires == {"n_obs_targets": 8, "observation": "paper"}
         assert run_episode(tipcue.parallel_env(**ENV), policy, seed=0)["decisions"] > 0
         with pytest.raises(ValueError, match="n_obs_targets"):
             make_policy("tiny-test", 32)

@@ -12,6 +12,7 @@ from ..mission.comm import COMM_MODES, CommConfig
 from ..orbit import constellations as _constellations
 from ..orbit.epoch import DEFAULT_EPOCH_UTC, check_epoch
 from ..orbit.propagator import DragModel
+from .observation import OBSERVATIONS, ObsLayout
 
 CONSTELLATIONS = ("ring", "string", "walker")
 KNOWLEDGE_MODES = ("scan", "oracle")
@@ -78,6 +79,8 @@ class EnvConfig:
     # Episode and interface.
     episode_orbits: float = 15.0
     n_obs_targets: int = 32
+    # "paper" (Table 1, 12 + 7N floats) or the opt-in "plus" (+ 4 + N: see tipcue.env.observation).
+    observation: str = "paper"
     epoch_utc: _dt.datetime = DEFAULT_EPOCH_UTC
     seed: int | None = None
     observe_all: bool = False  # refresh busy agents' observations at every step too
@@ -142,6 +145,8 @@ class EnvConfig:
             raise ValueError(f"EnvConfig: {exc}") from None
         _real(self.episode_orbits, "episode_orbits", 0.0, 100.0, low_open=True, unit="orbits")
         _int(self.n_obs_targets, "n_obs_targets", 1, 1024)
+        if self.observation not in OBSERVATIONS:
+            raise ValueError(f"EnvConfig.observation must be one of {OBSERVATIONS}, got {self.observation!r}")
         try:
             check_epoch(self.epoch_utc)
         except ValueError as exc:
@@ -197,7 +202,7 @@ class EnvConfig:
 
     @property
     def obs_size(self) -> int:
-        return 12 + 7 * self.n_obs_targets
+        return ObsLayout(self.n_obs_targets, self.observation).size
 
     def build_constellation(self) -> _constellations.Constellation:
         inc = self.inclination_deg if self.inclination_deg is not None else DEFAULT_INCLINATION_DEG[self.constellation]

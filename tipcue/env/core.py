@@ -47,14 +47,19 @@ from ..mission import (
 )
 from ..mission.upcoming import UpcomingTargets
 from ..orbit import Ephemeris, earth_rotation_angle_rad, random_epoch_utc
-from ..orbit.constants import OMEGA_EARTH_RAD_S
+from ..orbit.constants import OMEGA_EARTH_RAD_S, R_EARTH_M
 from ..orbit.frames import eci_to_ecef, hill_angular_velocity_eci, hill_dcm
 from .config import EnvConfig, control_steps
 from .events import EventLog
-from .observation import ObsLayout, build_observations
+from .observation import PLUS_EPISODE_SCALE_S, PLUS_TIME_CAP_S, TIME_SCALE_S, ObsLayout, build_observations
 
 IDLE, SCAN, IMAGE, MASKED = 0, 1, 2, 3
 _NEVER = np.iinfo(np.int64).max
+#: Plus observation: every this many scanned instants one ground point is kept for coverage_age
+#: (10 s of ground track is 70 km, against the 500 km scan radius).
+_COVERAGE_POINT_STRIDE = 10
+#: Plus observation: where a scan started now would look (its active part), seconds ahead.
+_COVERAGE_LOOKAHEAD_S = (45.0, 90.0, 135.0)
 
 
 class TipCueSimulation:
@@ -70,7 +75,7 @@ class TipCueSimulation:
         self.constellation = config.build_constellation()
         self.n_satellites = self.constellation.n_satellites
         self.n_obs = config.n_obs_targets
-        self.layout = ObsLayout(self.n_obs)
+        self.layout = ObsLayout(self.n_obs, config.observation)
         self.episode_s = float(config.episode_orbits * self.constellation.period_s[0])
         self.k_final = int(math.floor(self.episode_s / tc + 1e-9))
 
@@ -161,6 +166,15 @@ class TipCueSimulation:
         self.first_imager = np.full(n_t, -1, dtype=np.intp)
         # Oracle knowledge: targets [:_n_revealed] are in every K_s; [:_n_listed[s]] were offered
         # to satellite s's upcoming list.
+        # Plus observation: the ground points scans saw (ECEF unit vectors), when, when their scan
+        # ended (non-decreasing: appended as scans end) and by whom, in growing buffers of which
+        # the first _n_scan_points rows are filled; each satellite's last scan end.
+        self._scan_u = np.zeros((256, 3))
+        self._scan_t_seen = np.zeros(256)
+        self._scan_t_known = np.zeros(256)
+        self._scan_by = np.zeros(256, dtype=np.intp)
+        self._n_scan_points = 0
+        self.last_scan_end_s = np.zeros(n)
         self._oracle = cfg.knowledge == "oracle"
         self._n_revealed = 0
         self._n_listed = np.zeros(n, dtype=np.intp)
@@ -197,6 +211,7 @@ class TipCueSimulation:
             rows[i, : held.size] = held
         self._obs_rows[sats] = rows
         valid = rows >= 0
+        counts = [self.upcoming.rows(s, t).size for s in sats.tolist()] if self.layout.plus else None
         w = self.windows
         if w.n_windows:
             safe = np.where(valid, rows, 0)
@@ -211,9 +226,61 @@ class TipCueSimulation:
             self.attitude.omega_BN_B[sats], self._target_ecef_padded[tgt], self._priority_padded[tgt],
             t_open, t_close, valid,
         )  # fmt: skip
+        if self.layout.plus:
+            self._fill_plus(obs, sats, counts, tgt, valid, t)
         mask = np.ones((sats.size, self.n_obs + 1), dtype=np.int8)
         mask[:, : self.n_obs] = valid
         return obs, mask
+
+    def _fill_plus(self, obs, sats, counts, tgt, valid, t) -> None:
+        """The plus observation's block (see :mod:`tipcue.env.observation`) for satellites ``sats``."""
+        lay = self.layout
+        g = lay.plus_global.start
+        cap = PLUS_TIME_CAP_S
+        obs[:, g] = np.asarray(counts, dtype=float) / self.n_obs
+        obs[:, g + 1] = np.minimum(t - self.last_scan_end_s[sats], cap) / TIME_SCALE_S
+        obs[:, g + 2] = self._coverage_age_s(sats, t) / TIME_SCALE_S
+        obs[:, g + 3] = (self.k_final * self.control_period_s - t) / PLUS_EPISODE_SCALE_S
+        # Each slot's target: its next window of every other satellite.
+        n = self.n_satellites
+        other = np.array([[o for o in range(n) if o != s] for s in sats.tolist()], dtype=np.intp).reshape(sats.size, n - 1)
+        if n > 1 and self.windows.n_windows:
+            w = self.windows
+            q_sat = np.broadcast_to(other[:, None, :], (sats.size, self.n_obs, n - 1))
+            q_tgt = np.broadcast_to(tgt[:, :, None], q_sat.shape)
+            found = w.next_window_unchecked(q_sat, q_tgt, t)
+            t_open = np.where(found >= 0, w.t_open_s[np.maximum(found, 0)], np.inf)
+            wait = np.maximum(t_open.min(axis=2) - t, 0.0)
+        else:
+            wait = np.full((sats.size, self.n_obs), np.inf)
+        obs[:, lay.other_open] = np.where(valid, np.minimum(wait, cap) / TIME_SCALE_S, 0.0)
+
+    def _coverage_age_s(self, sats, t) -> np.ndarray:
+        """Per satellite: mean over the points a scan started now would see of the time since a scan
+        it knows of saw within the scan radius (``t`` where none did), capped."""
+        cap = PLUS_TIME_CAP_S
+        times = np.minimum(t + np.array(_COVERAGE_LOOKAHEAD_S), self.ephemeris.duration_s)
+        r_eci, _ = self.ephemeris.at_time_major(times)  # [L, S, 3]
+        theta = self.theta0_rad + OMEGA_EARTH_RAD_S * times
+        q = eci_to_ecef(r_eci[:, sats].transpose(1, 0, 2).reshape(-1, 3), np.tile(theta, sats.size))
+        q = (q / np.linalg.norm(q, axis=1, keepdims=True)).reshape(sats.size, len(times), 3)
+        # Points seen within the cap ended their scan after t - cap (and t_known is sorted).
+        n = self._n_scan_points
+        lo = int(np.searchsorted(self._scan_t_known[:n], t - cap, side="left"))
+        u, t_seen, t_known, by = (a[lo:n] for a in (self._scan_u, self._scan_t_seen, self._scan_t_known, self._scan_by))
+        latest = np.zeros((sats.size, len(times)))
+        if u.shape[0]:
+            if self.config.comm == "free" and self._k_comm:
+                last_broadcast_s = (self.k // self._k_comm) * self._k_comm * self.control_period_s
+            else:
+                last_broadcast_s = -np.inf
+            known = (by[None, :] == sats[:, None]) | (t_known <= last_broadcast_s)[None, :]  # [M, P]
+            known &= (t_seen >= t - cap)[None, :]
+            cos_radius = math.cos(self.config.scan_radius_km * 1e3 / R_EARTH_M)
+            near = np.einsum("mlk,pk->mlp", q, u) >= cos_radius  # [M, L, P]
+            near &= known[:, None, :]
+            latest = np.where(near, t_seen[None, None, :], 0.0).max(axis=2)
+        return np.minimum(t - latest, cap).mean(axis=1)
 
     # ------------------------------------------------------------------ actions
     def apply(self, sat: int, action: int) -> None:
@@ -395,6 +462,11 @@ class TipCueSimulation:
             revealed = scanned_targets(
                 self.target_tree, self.targets.appear_time_s, r_ecef, t_seen, self.config.scan_radius_km * 1e3
             )
+        if self.layout.plus:
+            self.last_scan_end_s[s] = t
+            if ks.size:
+                keep = np.unique(np.r_[np.arange(0, ks.size, _COVERAGE_POINT_STRIDE), ks.size - 1])
+                self._add_scan_points(r_ecef[keep], t_seen[keep], t, s)
         new = self.knowledge.learn_scanned(s, revealed)
         self.upcoming.add(s, new, t)
         first = new[~np.isfinite(self.first_reveal_s[new])]
@@ -402,6 +474,21 @@ class TipCueSimulation:
         self.first_scanner[first] = s
         self.log.scan(t_start, t, s, int(ks.size), int(revealed.size), int(new.size))
         self._scan_instants[s] = []
+
+    def _add_scan_points(self, r_ecef_m, t_seen_s, t_known_s: float, sat: int) -> None:
+        n, k = self._n_scan_points, r_ecef_m.shape[0]
+        if n + k > self._scan_u.shape[0]:
+            size = max(2 * self._scan_u.shape[0], n + k)
+            for name in ("_scan_u", "_scan_t_seen", "_scan_t_known", "_scan_by"):
+                old = getattr(self, name)
+                new = np.zeros((size,) + old.shape[1:], dtype=old.dtype)
+                new[:n] = old[:n]
+                setattr(self, name, new)
+        self._scan_u[n : n + k] = r_ecef_m / np.linalg.norm(r_ecef_m, axis=1, keepdims=True)
+        self._scan_t_seen[n : n + k] = t_seen_s
+        self._scan_t_known[n : n + k] = t_known_s
+        self._scan_by[n : n + k] = sat
+        self._n_scan_points = n + k
 
     # ------------------------------------------------------------------ oracle knowledge
     def _oracle_reveal(self) -> None:

@@ -19,6 +19,23 @@ slice                  size    quantity                                         
 
 Targets are the satellite's upcoming targets (known, not imaged, window not closed) in order of
 window opening; slots beyond the available ones are zeros and their image actions are masked.
+
+The **plus** variant (``EnvConfig(observation="plus")``, opt-in; the paper's Table 1 stays the
+default) appends 4 + N floats after these, so every Table 1 slice keeps its place:
+
+=====================  ======  ==================================================================  =============
+``known_count``        1       the satellite's upcoming targets, all of them (not capped at N), / N  1 / N
+``since_scan``         1       time since the satellite's last scan ended (or since t = 0), capped   / 1000 s
+                               at 10,000 s
+``coverage_age``       1       how stale the constellation's scans are where a scan started now     / 1000 s
+                               would look: over the sub-satellite points at +45, +90, +135 s, the
+                               mean time since a scan the satellite knows of saw a point within the
+                               scan radius (t if none), capped at 10,000 s. Known scans: its own,
+                               plus, with ``comm="free"``, everyone's completed by the last broadcast
+``time_left``          1       simulated time left in the episode                                  / 10,000 s
+``other_open``         N       for each target, when its next window of any *other* satellite      / 1000 s
+                               opens, relative to now (0 if open), capped at 10,000 s (10 = none)
+=====================  ======  ==================================================================  =============
 """
 
 from __future__ import annotations
@@ -36,15 +53,49 @@ VELOCITY_SCALE_M_S = 7500.0
 TARGET_DISTANCE_SCALE_M = 1.0e6
 ANGLE_SCALE_RAD = math.pi
 TIME_SCALE_S = 1000.0
+#: The observation variants: the paper's Table 1, or Table 1 plus the "plus" block.
+OBSERVATIONS = ("paper", "plus")
+#: The plus block's capped times [s] and its episode-time scale.
+PLUS_TIME_CAP_S = 10_000.0
+PLUS_EPISODE_SCALE_S = 10_000.0
+PLUS_GLOBAL = 4
 
 
 @dataclasses.dataclass(frozen=True)
 class ObsLayout:
     n_targets: int
+    variant: str = "paper"
+
+    def __post_init__(self):
+        if self.variant not in OBSERVATIONS:
+            raise ValueError(f"observation variant must be one of {OBSERVATIONS}, got {self.variant!r}")
+
+    @property
+    def plus(self) -> bool:
+        return self.variant == "plus"
+
+    @property
+    def paper_size(self) -> int:
+        return 12 + 7 * self.n_targets
 
     @property
     def size(self) -> int:
-        return 12 + 7 * self.n_targets
+        return self.paper_size + (PLUS_GLOBAL + self.n_targets if self.plus else 0)
+
+    @property
+    def plus_global(self) -> slice:
+        """known_count, since_scan, coverage_age, time_left (plus variant only)."""
+        self._need_plus()
+        return self._s(self.paper_size, PLUS_GLOBAL)
+
+    @property
+    def other_open(self) -> slice:
+        self._need_plus()
+        return self._s(self.paper_size + PLUS_GLOBAL, self.n_targets)
+
+    def _need_plus(self) -> None:
+        if not self.plus:
+            raise ValueError("this slice exists only in the 'plus' observation variant")
 
     def _s(self, start, length) -> slice:
         return slice(start, start + length)
@@ -89,7 +140,14 @@ class ObsLayout:
         """Unscaled quantities (SI units) from observations [..., size]: a dict of arrays."""
         obs = np.asarray(obs, dtype=float)
         lead = obs.shape[:-1]
-        return {
+        out = {} if not self.plus else {
+            "known_count": obs[..., self.paper_size] * self.n_targets,
+            "since_scan_s": obs[..., self.paper_size + 1] * TIME_SCALE_S,
+            "coverage_age_s": obs[..., self.paper_size + 2] * TIME_SCALE_S,
+            "time_left_s": obs[..., self.paper_size + 3] * PLUS_EPISODE_SCALE_S,
+            "other_open_in_s": obs[..., self.other_open] * TIME_SCALE_S,
+        }
+        return out | {
             "omega_BE_H_rad_s": obs[..., self.omega] * RATE_SCALE_RAD_S,
             "boresight_H": obs[..., self.boresight],
             "r_ecef_m": obs[..., self.r_ecef] * POSITION_SCALE_M,

@@ -23,6 +23,7 @@ import numpy as np
 import torch
 
 from . import checkpoint as ckpt
+from ..env.observation import ObsLayout
 from .models import PolicyNet, masked_dist
 
 __all__ = ["SHIPPED_FORMAT", "export_policy", "load_shipped", "ShippedPolicy"]
@@ -69,14 +70,18 @@ def export_policy(checkpoint_path: str | os.PathLike, out_dir: str | os.PathLike
     out_dir.mkdir(parents=True, exist_ok=True)
     pt = out_dir / f"{name}.pt"
     torch.save({"format": SHIPPED_FORMAT, "model_meta": dict(meta), "policy": policy_state}, pt)
-    n_obs = (int(meta["obs_dim"]) - 12) // 7
+    n_obs = int(cfg.get("n_obs_targets", (int(meta["obs_dim"]) - 12) // 7))
+    observation = dict(cfg.get("env_options") or {}).get("observation", "paper")
+    if ObsLayout(n_obs, observation).size != int(meta["obs_dim"]):
+        raise ValueError(f"{checkpoint_path}: observations of {meta['obs_dim']} floats do not match "
+                         f"n_obs_targets={n_obs}, observation={observation!r} of its training config")
     doc = {
         "name": name,
         "format": SHIPPED_FORMAT,
         "weights": pt.name,
         "network": {"obs_dim": meta["obs_dim"], "n_actions": meta["n_actions"], "hidden": list(meta["hidden"]),
                     "activation": meta["activation"]},
-        "requires": {"n_obs_targets": n_obs},
+        "requires": {"n_obs_targets": n_obs, "observation": observation},
         "training_config": cfg,
         **card,
     }
