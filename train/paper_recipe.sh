@@ -5,6 +5,7 @@
 #
 #   train/paper_recipe.sh NAME CONSTELLATION S [BC_EPISODES] [PPO_FRAMES] [EVAL_EPISODES]
 #   train/paper_recipe.sh string6 string 6 20 150000 8
+#   ENV_OPTIONS="observation=plus" train/paper_recipe.sh ring6-plus ring 6 30 300000 10   # extra EnvConfig fields
 #
 # Env: the defaults of tipcue.EnvConfig (the paper's configuration), 15-orbit episodes, rate
 # U[100, 1000]/h per episode, free communication; networks 2 x 256 (the smoke preset's PPO).
@@ -16,6 +17,9 @@ py=${PYTHON:-python}
 here=$(cd "$(dirname "$0")/.." && pwd)
 cd "$here"
 env_args=(--constellation "$constellation" --n-satellites "$sats" --episode-orbits 15 --target-rate-per-hour none)
+opt_args=()
+for kv in ${ENV_OPTIONS:-}; do opt_args+=(--env-option "$kv"); done
+env_args+=("${opt_args[@]}")
 bc=runs/bc-greedy-$name/checkpoint.pt
 run=runs/$name-bc-ppo
 mkdir -p runs docs/eval
@@ -41,7 +45,7 @@ ev=docs/eval/${name}_heldout.json
 if [ ! -f "$ev" ]; then
   echo "[$(date -u +%T)] $name: evaluation on $eval_episodes held-out episodes"
   $py train/evaluate.py --policies "checkpoint:$run/checkpoint.pt" "checkpoint:$bc" greedy scan-when-few random \
-      --constellation "$constellation" --sats "$sats" --episode-orbits 15 --episodes "$eval_episodes" \
+      --constellation "$constellation" --sats "$sats" --episode-orbits 15 --episodes "$eval_episodes" "${opt_args[@]}" \
       --first-seed 900000 --jobs 2 --out "$ev"
 fi
 echo "[$(date -u +%T)] $name: done"
