@@ -1,6 +1,6 @@
 <!--
   One tipcue satellite: a 330 kg bus with three reaction wheels, a solar panel and an imager.
-  Parameters are BSK-RL 1.3.8's defaults (see DESIGN.md). Attitude only: the bus hangs on a ball
+  Parameters are BSK-RL 1.3.8's defaults (see docs/design.md and docs/fidelity.md). Attitude only: the bus hangs on a ball
   joint at its centre of mass; the orbit comes from tipcue.orbit.
 
   Body frame B: the imager's boresight is +z, the solar panel's normal is -z.

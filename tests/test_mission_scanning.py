@@ -33,7 +33,7 @@ def test_max_central_angle_against_elevation_rad():
 
 def test_paper_numbers_at_800_km():
     r = R + 800e3
-    # 58 deg elevation is a 435 km ground radius; a 500 km radius is about 54 deg (DESIGN.md).
+    # 58 deg elevation is a 435 km ground radius; a 500 km radius is about 54 deg (docs/design.md).
     assert mission.min_elevation_to_ground_radius_m(math.radians(58.0), r) == pytest.approx(435e3, abs=1e3)
     assert math.degrees(mission.ground_radius_to_min_elevation_rad(500e3, r)) == pytest.approx(54.0, abs=0.5)
     lam = mission.ground_radius_to_central_angle_rad(500e3)
