@@ -163,9 +163,26 @@ def test_report_writes_tables_figures_and_claims(tmp_path):
                 rates=(1000.0,), seeds=(0,), episode_orbits=0.25)
     run_grid(grid, tmp_path, jobs=1, progress=False)
     report = build_report(tmp_path, figures_dir=tmp_path / "figs")
+    import imageio.v3 as iio
+
+    pictures = {}
     for name in ("fig3a", "fig3b", "fig4a", "fig4b", "fig5a", "fig5b", "fig6", "fig7", "fig8", "fig9"):
-        assert report.figures[name].exists() and report.figures[name].stat().st_size > 1000, name
+        img = iio.imread(report.figures[name])[..., :3].astype(float)
+        # Drawn, not blank: many colours besides the white background, and each figure its own.
+        assert img.shape[0] > 200 and img.shape[1] > 200, name
+        assert (img.min(axis=2) < 200).mean() > 0.01 and len(np.unique(img.reshape(-1, 3), axis=0)) > 20, name
+        pictures[name] = img
+    assert not np.array_equal(pictures["fig4a"], pictures["fig4b"])
     assert "| **greedy** | 100.0 ± 0.0" in report.tables["table2"]
+    # Table 2's random row against a plain loop over the results: 100 R_random / R_greedy per matched cell.
+    rows = list(csv.DictReader(open(tmp_path / "results.csv")))
+    ref = {(r["constellation"], r["n_satellites"], r["rate"]): float(r["total_reward"])
+           for r in rows if r["policy"] == "greedy" and r["comm"] == "free"}
+    shares = [100.0 * float(r["total_reward"]) / ref[(r["constellation"], r["n_satellites"], r["rate"])]
+              for r in rows if r["policy"] == "random" and r["comm"] == "free"]
+    mean, std = np.mean(shares), np.std(shares)  # the population spread, as _mean_std
+    assert "| random | " in report.tables["table2"]
+    assert f"{mean:.1f} ± {std:.1f} (n={len(shares)})" in report.tables["table2"]
     assert (tmp_path / "table2.md").exists() and (tmp_path / "summary.csv").exists()
     assert {c.key for c in report.claims} == {"ik75", "superlinear", "nocomm", "unique"}
     md = write_markdown(report, tmp_path / "docs" / "results.md", "tipcue bench --quick", 12.0, grid.describe())

@@ -287,11 +287,33 @@ def test_image_pays_once_and_a_later_image_is_a_duplicate():
 
 
 def test_image_is_taken_settled_inside_the_window():
+    from scipy.spatial.transform import Rotation
+
     env = tipcue.parallel_env(n_satellites=3, target_rate_per_hour=1500.0, episode_orbits=0.6)
-    trace, infos = _run_episode(env, GreedyPolicy(), seed=5)
     sim = env.sim
+    policy = GreedyPolicy()
+    obs, infos = env.reset(seed=5)
+    seen, checked = 0, 0
+    while env.agents:
+        obs, _, _, _, infos = env.step(_act(env, obs, infos, policy))
+        rows = sim.log.images[seen:]
+        seen = len(sim.log.images)
+        for t_s, s, j, *_ in rows:  # images of this instant: the attitude is still that of the image
+            assert t_s == sim.t_s
+            s, j = int(s), int(j)
+            # Boresight (+z body) from MuJoCo's quaternion by scipy, against the direction to the target.
+            w, x, y, z = sim.attitude.quat_BN[s]
+            boresight = Rotation.from_quat([x, y, z, w]).apply([0.0, 0.0, 1.0])
+            r, _ = sim.ephemeris.at(t_s)
+            th = sim.theta0_rad + OMEGA_EARTH_RAD_S * t_s
+            g = sim.targets.r_ecef_m[j]
+            los = np.array([math.cos(th) * g[0] - math.sin(th) * g[1], math.sin(th) * g[0] + math.cos(th) * g[1], g[2]]) - r[s]
+            angle = math.degrees(math.acos(np.clip(boresight @ los / np.linalg.norm(los), -1.0, 1.0)))
+            assert angle <= math.degrees(4 * math.atan(0.01)) + 1e-6  # |sigma_BR| <= 0.01: within 2.29 deg
+            assert np.linalg.norm(sim.attitude.rate_error_B_rad_s[s]) <= 0.01 + 1e-12
+            checked += 1
     images = env.event_log.tables()["images"]
-    assert images.size > 10
+    assert images.size > 10 and checked == images.size
     # Every image instant lies inside an access window of that pair (elevation >= 58 deg).
     from tipcue.orbit import elevation_rad
 

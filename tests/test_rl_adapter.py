@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib
 
 import numpy as np
 import pytest
@@ -71,10 +70,7 @@ def test_adapter_rejects_agents_ending_at_different_steps():
         env.step(td)
 
 
-def test_real_env_adapter_if_available():
-    tipcue = importlib.import_module("tipcue")
-    if not hasattr(tipcue, "parallel_env"):
-        pytest.skip("tipcue.parallel_env (the environment issue) is not available yet")
+def test_real_env_adapter():
     env = EnvFactory("tipcue", {"n_satellites": 2, "target_rate_per_hour": 300.0}, seed=0)()
     assert env.obs_dim == 12 + 7 * 32 and env.n_actions == 33
     check_env_specs(env)

@@ -108,14 +108,9 @@ def test_ray_collection_if_ray_is_installed(tmp_path):
 
 
 def test_real_env_training_step_and_checkpoint_policy(tmp_path):
-    """One PPO batch on the real env (when it exists) and its checkpoint as a tipcue policy."""
-    import importlib
-
+    """One PPO batch on the real env and its checkpoint as a tipcue policy."""
     import pytest
 
-    tipcue = importlib.import_module("tipcue")
-    if not hasattr(tipcue, "parallel_env"):
-        pytest.skip("tipcue.parallel_env is not available")
     from tipcue.rl.checkpoint import policy_loader
 
     cfg = make_config(
