@@ -432,3 +432,14 @@ def test_simultaneous_first_images_split_the_priority():
     assert r0 == pytest.approx(prio / 2) and r1 == pytest.approx(prio / 2)
     assert rew["sat_0"] == pytest.approx(prio / 2) and rew["sat_1"] == pytest.approx(prio / 2)
     assert sim.ledger.total_reward == pytest.approx(prio)
+
+
+def test_make_gym_env_sizes_the_peers_after_the_overrides():
+    env = tipcue.make_gym_env(EnvConfig(n_satellites=3, episode_orbits=0.05), n_obs_targets=8)
+    obs, info = env.reset(seed=0)
+    assert obs.shape == (12 + 7 * 8,) and info["action_mask"].shape == (9,)
+    done = False
+    while not done:  # the greedy peers decide on 8-slot observations
+        _, _, _, done, _ = env.step(8)
+    with pytest.raises(ValueError, match="EnvConfig"):
+        tipcue.make_gym_env({"n_satellites": 3}, n_obs_targets=8)
