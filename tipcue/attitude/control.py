@@ -33,19 +33,16 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import numbers
 
 import numpy as np
+
+from tipcue.checks import check_real
 
 from .mrp import cross
 
 
 def _positive(name: str, value, allow_zero: bool = False) -> float:
-    ok_type = isinstance(value, numbers.Real) and not isinstance(value, bool)
-    if not ok_type or not math.isfinite(value) or value < 0.0 or (value == 0.0 and not allow_zero):
-        rng = ">= 0" if allow_zero else "> 0"
-        raise ValueError(f"{name} must be a finite number {rng}, got {value!r}")
-    return float(value)
+    return check_real(value, name, 0.0, low_open=not allow_zero)
 
 
 #: BSK-RL's derivation of the rate servo's integral limit from its gain

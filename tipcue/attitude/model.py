@@ -19,15 +19,13 @@ A visual model with the identical state layout is built with ``visual=True`` for
 from __future__ import annotations
 
 import dataclasses
-import math
-import numbers
 from pathlib import Path
 
 import mujoco
 import numpy as np
 
 from tipcue.assets import model_path
-from tipcue.checks import check_int
+from tipcue.checks import check_int, check_real
 
 #: Distance between neighbouring satellites in the (render-only) world layout [m].
 SATELLITE_SPACING_M = 4.0
@@ -105,12 +103,8 @@ def build_model(
         The satellite MJCF; default: tipcue's ``models/satellite.xml``.
     """
     n = check_int(n_satellites, "n_satellites", 1)
-    if not (isinstance(physics_step_s, numbers.Real) and math.isfinite(physics_step_s) and physics_step_s > 0):
-        raise ValueError(f"physics_step_s must be a finite number > 0 [s], got {physics_step_s!r}")
-    if not (isinstance(wheel_max_torque_N_m, numbers.Real) and math.isfinite(wheel_max_torque_N_m)):
-        raise ValueError(f"wheel_max_torque_N_m must be a finite number > 0 [N m], got {wheel_max_torque_N_m!r}")
-    if wheel_max_torque_N_m <= 0:
-        raise ValueError(f"wheel_max_torque_N_m must be a finite number > 0 [N m], got {wheel_max_torque_N_m!r}")
+    physics_step_s = check_real(physics_step_s, "physics_step_s", 0.0, low_open=True, unit="s")
+    wheel_max_torque_N_m = check_real(wheel_max_torque_N_m, "wheel_max_torque_N_m", 0.0, low_open=True, unit="N m")
     xml = str(xml_path if xml_path is not None else model_path("satellite.xml"))
 
     parent = mujoco.MjSpec.from_file(xml)

@@ -33,6 +33,7 @@ import numbers
 import mujoco
 import numpy as np
 
+from tipcue.checks import check_real
 from tipcue.orbit import DEFAULT_EPOCH_UTC, OMEGA_EARTH_RAD_S, R_EARTH_M, Ephemeris, earth_rotation_angle_rad
 
 from . import _kernels as K
@@ -65,11 +66,7 @@ class AttitudeDivergenceError(RuntimeError):
 
 
 def _finite_real(name: str, value, low: float, high: float, unit: str, low_open: bool = False) -> float:
-    ok = isinstance(value, numbers.Real) and not isinstance(value, bool) and math.isfinite(value)
-    bracket = "(" if low_open else "["
-    if not ok or value < low or value > high or (low_open and value == low):
-        raise ValueError(f"{name} must be a finite number in {bracket}{low}, {high}] {unit}, got {value!r}")
-    return float(value)
+    return check_real(value, name, low, high, low_open=low_open, unit=unit)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -7,6 +7,8 @@ import math
 
 import numpy as np
 
+from tipcue.checks import check_real
+
 from .sim import RPM_TO_RAD_S, AttitudeConfig, AttitudeSim
 
 
@@ -84,8 +86,7 @@ def slew(
     wheels = np.asarray(wheel_speeds_rpm, dtype=float)
     if wheels.shape != (3,):
         raise ValueError(f"wheel_speeds_rpm must have shape (3,), got {wheels.shape}")
-    if not (isinstance(duration_s, (int, float)) and math.isfinite(duration_s) and duration_s > 0):
-        raise ValueError(f"duration_s must be a finite number > 0 [s], got {duration_s!r}")
+    duration_s = check_real(duration_s, "duration_s", 0.0, low_open=True, unit="s")
     n = round(duration_s / cfg.control_period_s)
     if n < 1 or abs(n * cfg.control_period_s - duration_s) > 1e-9 * duration_s:
         raise ValueError(

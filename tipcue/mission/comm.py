@@ -20,6 +20,7 @@ import math
 
 import numpy as np
 
+from ..checks import check_real
 from ..orbit.constants import R_EARTH_M
 
 COMM_MODES = ("free", "none", "range")
@@ -35,11 +36,11 @@ class CommConfig:
     def __post_init__(self):
         if self.mode not in COMM_MODES:
             raise ValueError(f"comm mode must be one of {COMM_MODES}, got {self.mode!r}")
-        if not (isinstance(self.period_s, (int, float)) and math.isfinite(self.period_s) and self.period_s > 0):
-            raise ValueError(f"comm period_s must be a finite number > 0, got {self.period_s!r}")
+        check_real(self.period_s, "comm period_s", 0.0, low_open=True, unit="s")
         if self.mode == "range":
-            if self.range_km is None or not (math.isfinite(self.range_km) and self.range_km > 0):
-                raise ValueError(f"comm mode 'range' needs range_km, a finite number > 0 (got {self.range_km!r})")
+            if self.range_km is None:
+                raise ValueError("comm mode 'range' needs range_km, a finite number > 0 (got None)")
+            check_real(self.range_km, "comm range_km (mode 'range')", 0.0, low_open=True, unit="km")
         elif self.range_km is not None:
             raise ValueError(f"comm range_km is only used with mode 'range' (mode is {self.mode!r})")
         if not (math.isfinite(self.grazing_height_km) and self.grazing_height_km >= 0):

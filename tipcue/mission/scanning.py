@@ -12,11 +12,12 @@ resolution (the environment's control step, e.g. 1 s: the ground track moves 6.6
 
 from __future__ import annotations
 
-import numbers
+import math
 
 import numpy as np
 from scipy.spatial import cKDTree
 
+from tipcue.checks import check_real
 from tipcue.orbit.constants import R_EARTH_M
 from tipcue.orbit.frames import central_angle_rad
 
@@ -71,10 +72,8 @@ def scanned_targets(
     r_norm = np.linalg.norm(r, axis=1)
     if np.any(r_norm <= R_EARTH_M):
         raise ValueError(f"every r_sat_ecef_m must lie above the Earth's surface (|r| > {R_EARTH_M} m)")
-    if (isinstance(ground_radius_m, bool) or not isinstance(ground_radius_m, numbers.Real)
-            or not (np.isfinite(ground_radius_m) and 0.0 < ground_radius_m < np.pi * R_EARTH_M)):
-        raise ValueError(f"ground_radius_m must be in (0, pi * R_EARTH_M) = (0, {np.pi * R_EARTH_M:.0f}) m, "
-                         f"got {ground_radius_m!r}")
+    ground_radius_m = check_real(ground_radius_m, "ground_radius_m (up to pi R_EARTH_M)", 0.0,
+                                 math.pi * R_EARTH_M, low_open=True, unit="m")
     if r.shape[0] == 0 or n_tgt == 0:
         return np.zeros(0, dtype=np.intp)
     lam = float(ground_radius_to_central_angle_rad(ground_radius_m))

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import numbers
 
 import numpy as np
 
@@ -140,8 +139,7 @@ def walker(
     n_planes = check_int(planes, "planes", 1)
     if n % n_planes:
         raise ValueError(f"planes must divide n_satellites: {n} satellites cannot fill {n_planes} planes equally")
-    if isinstance(phasing, bool) or not isinstance(phasing, numbers.Integral) or not 0 <= phasing < n_planes:
-        raise ValueError(f"phasing must be an int in [0, planes - 1] = [0, {n_planes - 1}], got {phasing!r}")
+    check_int(phasing, "phasing (in [0, planes - 1])", 0, n_planes - 1)
     inc = check_real(inclination_deg, "inclination_deg", 0.0, 180.0, unit="deg")
     alt = _check_altitude(alt_km)
     raan0 = check_real(raan0_deg, "raan0_deg", -360.0, 360.0, unit="deg")

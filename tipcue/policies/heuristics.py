@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from ..checks import check_int
+from ..checks import check_int, check_real
 from ..env.observation import ObsLayout
 
 
@@ -78,8 +78,7 @@ class GreedyPolicy:
                  horizon_s: float = 120.0, score: str = "rate", tau_s: float = 30.0):
         for name, value in (("slew_base_s", slew_base_s), ("slew_s_per_deg", slew_s_per_deg),
                             ("horizon_s", horizon_s), ("tau_s", tau_s)):
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not (math.isfinite(value) and value >= 0):
-                raise ValueError(f"{type(self).__name__}.{name} must be a finite number >= 0, got {value!r}")
+            check_real(value, f"{type(self).__name__}.{name}", 0.0)
         if score not in self.SCORES:
             raise ValueError(f"{type(self).__name__}.score must be one of {self.SCORES}, got {score!r}")
         if score == "rate" and tau_s <= 0:

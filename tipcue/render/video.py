@@ -6,6 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
+from tipcue.checks import check_real
+
 VIDEO_FORMATS = ("mp4", "gif")
 
 
@@ -42,8 +44,7 @@ def write_video(frames, path, fps: float = 15.0) -> Path:
         raise ValueError(f"video path must end in one of {['.' + f for f in VIDEO_FORMATS]}, got {path.name!r}")
     if not frames:
         raise ValueError("no frames to write")
-    if not (isinstance(fps, (int, float)) and 0 < fps <= 240):
-        raise ValueError(f"fps must be a number in (0, 240], got {fps!r}")
+    check_real(fps, "fps", 0.0, 240.0, low_open=True)
     path.parent.mkdir(parents=True, exist_ok=True)
     if fmt == "gif":
         iio3.imwrite(path, np.stack(frames), duration=1000.0 / fps, loop=0)
