@@ -1,0 +1,126 @@
+"""Write a shipped policy's Markdown model card from its run's files: the cloning report, the PPO
+run folder (config, CSV counters) and the held-out evaluation (train/evaluate.py --out).
+
+    python train/model_card.py --name string6 --bc runs/bc-greedy-string6/checkpoint.json \\
+        --run runs/string6-bc-ppo --evaluation docs/eval/string6_heldout.json \\
+        --notes notes.md --out tipcue/policies/trained/string6.md
+
+Every number in the card comes from those files; ``--notes`` (Markdown) adds what the numbers mean
+(where it wins and loses), written by hand after reading the evaluation.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # run from a checkout
+
+INTERACTIONS_GOAL = 3_500_000  # the paper's 3.3-3.7 M environment interactions per policy
+
+
+def _last(path: Path) -> float:
+    with open(path) as f:
+        rows = [r for r in csv.reader(f) if r]
+    return float(rows[-1][1])
+
+
+def _label(policy: str, name: str, bc_path: str, run_dir: str) -> str:
+    if policy.startswith("checkpoint:"):
+        target = policy.split(":", 1)[1]
+        if Path(target).parent.name == Path(run_dir).name:
+            return f"**{name}** (BC + PPO, shipped)"
+        if Path(target).parent.name == Path(bc_path).parent.name:
+            return "behaviour clone of greedy (the start)"
+    return policy
+
+
+def card(name: str, bc: dict, run_dir: Path, evaluation: dict, notes: str = "", weights: Path | None = None) -> str:
+    cfg = json.loads((run_dir / "config.json").read_text())
+    scalars = run_dir / "csv" / "scalars"
+    decisions = int(_last(scalars / "counters" / "decisions.csv"))
+    wall_s = _last(scalars / "counters" / "wall_s.csv")
+    rate = decisions / wall_s
+    summary, rows = evaluation["summary"], evaluation["rows"]
+    ref = summary["reference"]
+    stats = summary["stats"]
+    seeds = summary["seeds"]
+    rates = sorted(r["rate"] for r in rows if r["policy"] == ref)
+    n_obs = cfg["n_obs_targets"]
+    observation = dict(cfg.get("env_options") or {}).get("observation", "paper")
+    obs_size = 12 + 7 * n_obs + (4 + n_obs if observation == "plus" else 0)
+    constellation, sats = cfg["constellation"], cfg["n_satellites"]
+    shipped = next(p for p in stats if _label(p, name, cfg["init_from"], str(run_dir)).startswith("**"))
+    s = stats[shipped]
+    lines = [
+        f"# Model card: `{name}`", "",
+        f"A shared tasking policy for every satellite of a {constellation.capitalize()}-{sats} constellation, "
+        "trained on the paper's configuration; loadable by name: "
+        f"`tipcue.policies.make_policy(\"{name}\")`, `tipcue rollout --policy {name}`, "
+        f"`tipcue bench --policies {name} greedy`.", "",
+        "| | |", "|---|---|",
+        f"| observation | {'the paper' + chr(39) + 's Table 1' if observation == 'paper' else 'Table 1 + the opt-in plus block'}: "
+        f"{obs_size} floats, **N = {n_obs}** (needs `EnvConfig(n_obs_targets={n_obs}, observation=\"{observation}\")`; "
+        "another N or variant is refused with an error naming them) |",
+        f"| actions | Discrete({n_obs + 1}): image upcoming target i, or scan; argmax of the masked categorical |",
+        f"| network | policy MLP {' x '.join(str(h) for h in cfg['hidden'])} {cfg['activation']} (the value net is not "
+        f"shipped){f'; weights `{weights.name}`, {weights.stat().st_size / 1e3:.0f} kB' if weights and weights.exists() else ''} |",
+        f"| env trained on | {constellation}, S = {sats}, {cfg['comm']} communication, {cfg['episode_orbits']:g}-orbit "
+        "episodes, target rate U[100, 1000]/h per episode, attitude profile `paper`, per-episode epoch and placement, "
+        "drag (the defaults of `tipcue.EnvConfig`) |",
+        f"| recipe | `train/paper_recipe.sh`: behaviour cloning of `{bc['teacher']}` ({bc['episodes']} teacher episodes, "
+        f"{bc['decisions']:,} decisions; held-out accuracy {100 * bc['heldout_accuracy']:.1f} %, chance "
+        f"{100 * bc['heldout_chance_accuracy']:.1f} %), then PPO from those weights: gamma {cfg['gamma']} /s with the "
+        f"reward discounted to the step end, lambda {cfg['lmbda']}, clip {cfg['clip_eps']}, {cfg['epochs']} epochs x "
+        f"minibatch {cfg['minibatch_size']} over {cfg['frames_per_batch']:,}-step batches, lr {cfg['lr']:g}, "
+        f"{cfg['workers']} collector processes |",
+        f"| decisions trained on | {decisions:,} by PPO (plus the {bc['decisions']:,} cloned) |",
+        f"| wall time | {bc['collect_wall_s'] / 60:.1f} min teacher episodes + {bc['wall_s'] / 60:.1f} min cloning + "
+        f"{wall_s / 60:.1f} min PPO, on 2 cores shared with a benchmark run and evaluations |",
+        f"| throughput | {rate:.0f} decisions/s for the whole PPO loop as run (shared machine): "
+        f"{INTERACTIONS_GOAL / 1e6:.1f} M decisions would take {INTERACTIONS_GOAL / rate / 3600:.1f} h at that rate "
+        "(the Ring-6 run measured 420 decisions/s on an idle machine: about 2.3 h) |",
+        "", f"## Evaluation ({len(seeds)} held-out {cfg['episode_orbits']:g}-orbit episodes, seeds "
+        f"{seeds[0]}-{seeds[-1]}, rates {rates[0]:.0f}-{rates[-1]:.0f}/h)", "",
+        f"| policy | total reward (mean ± std) | share of {ref} | paired difference vs {ref} (mean ± s.e.) | episodes better |",
+        "|---|---|---|---|---|",
+    ]
+    for p, st in sorted(stats.items(), key=lambda kv: -kv[1]["mean"]):
+        label = _label(p, name, cfg["init_from"], str(run_dir))
+        diff = "" if p == ref else f"{st['paired_diff_mean']:+.1f} ± {st['paired_diff_se']:.1f}"
+        better = "" if p == ref else f"{st['episodes_better']}/{st['n']}"
+        lines.append(f"| {label}{' (the best heuristic)' if p == ref else ''} | {st['mean']:,.1f} ± {st['std']:,.1f} | "
+                     f"{st['share_of_reference_pct']:.1f} % | {diff} | {better} |")
+    lines += ["", f"Share of {ref}: **{s['share_of_reference_pct']:.1f} %** (the project's goal for the best Ring-6 "
+              "policy is 110 %).", ""]
+    if notes:
+        lines += [notes.strip(), ""]
+    lines += ["## Intended use and limits", "",
+              f"Trained on {constellation.capitalize()}-{sats}; it runs on any constellation and S (every satellite "
+              "decides from its own observation). It is a research baseline for the paper's problem, not a flight "
+              "policy.", ""]
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="train/model_card.py", description=__doc__.split("\n\n")[0])
+    p.add_argument("--name", required=True)
+    p.add_argument("--bc", required=True, help="the cloning report (train/bc.py writes it beside its checkpoint)")
+    p.add_argument("--run", required=True, help="the PPO run folder")
+    p.add_argument("--evaluation", required=True, help="train/evaluate.py --out JSON")
+    p.add_argument("--notes", default=None, help="a Markdown file of hand-written notes to include")
+    p.add_argument("--out", required=True)
+    args = p.parse_args(argv)
+    notes = Path(args.notes).read_text() if args.notes else ""
+    text = card(args.name, json.loads(Path(args.bc).read_text()), Path(args.run),
+                json.loads(Path(args.evaluation).read_text()), notes, Path(args.out).with_suffix(".pt"))
+    Path(args.out).write_text(text)
+    print(f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
