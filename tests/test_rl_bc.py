@@ -82,3 +82,14 @@ def test_ppo_init_from_loads_the_cloned_weights(data, tmp_path):
     with pytest.raises(ValueError, match="do not match"):
         PPOTrainer(cfg_bad)
     assert env_options(cfg)["n_obs_targets"] == 8
+
+
+def test_teacher_episodes_in_processes_give_the_same_data(data):
+    """By name and in 2 processes: every array equal to the in-process run with the callable teacher."""
+    two = collect_teacher_data(ENV, "greedy", n_episodes=3, seed=3, gamma=0.995, jobs=2)
+    first3 = data.episode < 3
+    for field in ("obs", "mask", "action", "ret", "episode"):
+        np.testing.assert_array_equal(getattr(two, field), getattr(data, field)[first3])
+    assert two.episode_rewards == data.episode_rewards[:3]
+    with pytest.raises(ValueError, match="name"):
+        collect_teacher_data(ENV, make_policy("greedy", 8), n_episodes=2, jobs=2)

@@ -48,6 +48,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--teacher", default="greedy", help="a tipcue.policies name")
     p.add_argument("--episodes", type=int, default=24, help="teacher episodes (the last 10%% are held out)")
     p.add_argument("--seed", type=int, default=10_000, help="first episode seed (keep apart from eval seeds)")
+    p.add_argument("--jobs", type=int, default=1, help="processes playing teacher episodes (same data for any)")
     p.add_argument("--epochs", type=int, default=20)
     p.add_argument("--lr", type=float, default=1e-3)
     p.add_argument("--minibatch-size", type=int, default=1024)
@@ -80,14 +81,15 @@ def main(argv=None) -> int:
     cfg = make_config(args.preset, **over)
     torch.set_num_threads(cfg.threads)
     opts = env_options(cfg)
-    teacher = make_policy(args.teacher, cfg.n_obs_targets, seed=args.seed)
+    make_policy(args.teacher, cfg.n_obs_targets, seed=args.seed)  # an unknown name fails here, before any episode
     t0 = time.perf_counter()
 
     def progress(ep, n, decisions, reward):
         print(f"teacher episode {ep}/{n}: {decisions} decisions, reward {reward:.1f} "
               f"({time.perf_counter() - t0:.0f} s)", flush=True)
 
-    data = collect_teacher_data(opts, teacher, args.episodes, seed=args.seed, gamma=cfg.gamma, progress=progress)
+    data = collect_teacher_data(opts, args.teacher, args.episodes, seed=args.seed, gamma=cfg.gamma,
+                                progress=progress, jobs=args.jobs)
     print(f"{data.n} decisions from {args.episodes} episodes in {data.wall_s:.0f} s", flush=True)
 
     def log(epoch, n, loss):

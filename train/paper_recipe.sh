@@ -26,7 +26,7 @@ mkdir -p runs docs/eval
 
 if [ ! -f "$bc" ]; then
   echo "[$(date -u +%T)] $name: behaviour cloning ($bc_episodes greedy episodes)"
-  $py train/bc.py --preset smoke "${env_args[@]}" --teacher greedy --episodes "$bc_episodes" --epochs 30 --out "$bc"
+  $py train/bc.py --preset smoke "${env_args[@]}" --teacher greedy --episodes "$bc_episodes" --epochs 30 --jobs 2 --out "$bc"
 fi
 
 if [ -f "$run/done" ]; then

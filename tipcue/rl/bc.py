@@ -48,66 +48,113 @@ class TeacherData:
         return int(self.action.shape[0])
 
 
-def collect_teacher_data(env_options: dict, teacher, n_episodes: int, seed: int = 0, gamma: float = 0.995,
-                         progress=None) -> TeacherData:
-    """Play ``n_episodes`` (seeds ``seed, seed + 1, ...``) of the tipcue env with ``teacher``
-    (a ``tipcue.policies`` callable) and record every decision (see the module docstring)."""
-    if n_episodes < 1:
-        raise ValueError(f"n_episodes must be >= 1, got {n_episodes}")
-    env = make_parallel_env("tipcue", env_options)
-    obs_l, mask_l, act_l, ret_l, ep_l, rewards = [], [], [], [], [], []
-    t0 = time.perf_counter()
-    for ep in range(n_episodes):
-        obs, infos = env.reset(seed=seed + ep)
-        agents = list(env.possible_agents)
-        # per agent: its decisions' (row index, reward received since, dt) in order
-        rows: dict[str, list[int]] = {a: [] for a in agents}
-        acc = {a: 0.0 for a in agents}
-        rew_k: dict[str, list[float]] = {a: [] for a in agents}
-        dt_k: dict[str, list[float]] = {a: [] for a in agents}
-        start = len(act_l)
-        total = 0.0
-        while env.agents:
-            deciding = [a for a in agents if infos[a]["needs_action"]]
-            for a in deciding:
-                if rows[a]:  # the previous decision ends here
-                    rew_k[a].append(acc[a])
-                    dt_k[a].append(float(infos[a]["dt"]))
-                acc[a] = 0.0
-            if deciding:
-                o = np.stack([obs[a]["observation"] for a in deciding])
-                m = np.stack([obs[a]["action_mask"] for a in deciding])
-                acts = np.asarray(teacher(o, {"action_mask": m}))
-                for i, a in enumerate(deciding):
-                    rows[a].append(len(act_l))
-                    obs_l.append(o[i])
-                    mask_l.append(m[i])
-                    act_l.append(int(acts[i]))
-                    ep_l.append(ep)
-                    ret_l.append(0.0)
-                actions = dict(zip(deciding, (int(x) for x in acts)))
-            else:
-                actions = {}
-            obs, rew, _, _, infos = env.step(actions)
-            for a in agents:
-                acc[a] += float(rew[a])
-                total += float(rew[a])
-        for a in agents:  # the last decision: its reward so far, no bootstrap (end of the episode)
-            if rows[a] and len(rew_k[a]) < len(rows[a]):
+def _teacher_episode(env, teacher, seed: int, gamma: float) -> dict:
+    """One teacher episode: its decisions' observations, masks, actions and semi-MDP returns."""
+    obs, infos = env.reset(seed=seed)
+    agents = list(env.possible_agents)
+    obs_l, mask_l, act_l, ret_l = [], [], [], []
+    # per agent: its decisions' (row index, reward received since, dt) in order
+    rows: dict[str, list[int]] = {a: [] for a in agents}
+    acc = {a: 0.0 for a in agents}
+    rew_k: dict[str, list[float]] = {a: [] for a in agents}
+    dt_k: dict[str, list[float]] = {a: [] for a in agents}
+    total = 0.0
+    while env.agents:
+        deciding = [a for a in agents if infos[a]["needs_action"]]
+        for a in deciding:
+            if rows[a]:  # the previous decision ends here
                 rew_k[a].append(acc[a])
                 dt_k[a].append(float(infos[a]["dt"]))
-            g = 0.0
-            for idx, r, dt in zip(reversed(rows[a]), reversed(rew_k[a]), reversed(dt_k[a])):
-                g = gamma**dt * (r + g)
-                ret_l[idx] = g
-        rewards.append(total)
+            acc[a] = 0.0
+        if deciding:
+            o = np.stack([obs[a]["observation"] for a in deciding])
+            m = np.stack([obs[a]["action_mask"] for a in deciding])
+            acts = np.asarray(teacher(o, {"action_mask": m}))
+            for i, a in enumerate(deciding):
+                rows[a].append(len(act_l))
+                obs_l.append(o[i])
+                mask_l.append(m[i])
+                act_l.append(int(acts[i]))
+                ret_l.append(0.0)
+            actions = dict(zip(deciding, (int(x) for x in acts)))
+        else:
+            actions = {}
+        obs, rew, _, _, infos = env.step(actions)
+        for a in agents:
+            acc[a] += float(rew[a])
+            total += float(rew[a])
+    for a in agents:  # the last decision: its reward so far, no bootstrap (end of the episode)
+        if rows[a] and len(rew_k[a]) < len(rows[a]):
+            rew_k[a].append(acc[a])
+            dt_k[a].append(float(infos[a]["dt"]))
+        g = 0.0
+        for idx, r, dt in zip(reversed(rows[a]), reversed(rew_k[a]), reversed(dt_k[a])):
+            g = gamma**dt * (r + g)
+            ret_l[idx] = g
+    return dict(obs=obs_l, mask=mask_l, action=act_l, ret=ret_l, total=total)
+
+
+def _teacher_episode_job(env_options: dict, teacher_name: str, seed: int, gamma: float) -> dict:
+    """A worker process's episode: its own env and teacher (made from the name, seeded by ``seed``)."""
+    torch.set_num_threads(1)
+    from ..policies import make_policy
+
+    env = make_parallel_env("tipcue", env_options)
+    teacher = make_policy(teacher_name, env.config.n_obs_targets, seed=seed)
+    try:
+        return _teacher_episode(env, teacher, seed, gamma)
+    finally:
+        env.close()
+
+
+def collect_teacher_data(env_options: dict, teacher, n_episodes: int, seed: int = 0, gamma: float = 0.995,
+                         progress=None, jobs: int = 1) -> TeacherData:
+    """Play ``n_episodes`` (seeds ``seed, seed + 1, ...``) of the tipcue env with ``teacher`` and record
+    every decision (see the module docstring).
+
+    ``teacher`` is a ``tipcue.policies`` callable, or a policy name: then each episode gets its own
+    teacher made with the episode's seed, and ``jobs`` > 1 plays episodes in that many processes
+    (the data are the same for any ``jobs``: episodes are put together in seed order).
+    """
+    if n_episodes < 1:
+        raise ValueError(f"n_episodes must be >= 1, got {n_episodes}")
+    if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
+        raise ValueError(f"jobs must be an int >= 1, got {jobs!r}")
+    by_name = isinstance(teacher, str)
+    if jobs > 1 and not by_name:
+        raise ValueError("jobs > 1 needs the teacher as a tipcue.policies name (each process makes its own)")
+    t0 = time.perf_counter()
+    episodes: list[dict] = []
+
+    def done(ep: dict) -> None:
+        episodes.append(ep)
         if progress is not None:
-            progress(ep + 1, n_episodes, len(act_l) - start, total)
-    env.close()
+            progress(len(episodes), n_episodes, len(ep["action"]), ep["total"])
+
+    seeds = [seed + i for i in range(n_episodes)]
+    if jobs > 1:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
+            for ep in pool.map(_teacher_episode_job, [env_options] * n_episodes, [teacher] * n_episodes, seeds,
+                               [gamma] * n_episodes):
+                done(ep)
+    else:
+        env = make_parallel_env("tipcue", env_options)
+        if by_name:
+            from ..policies import make_policy
+        for s in seeds:
+            policy = make_policy(teacher, env.config.n_obs_targets, seed=s) if by_name else teacher
+            done(_teacher_episode(env, policy, s, gamma))
+        env.close()
     return TeacherData(
-        obs=np.asarray(obs_l, dtype=np.float32), mask=np.asarray(mask_l).astype(bool),
-        action=np.asarray(act_l, dtype=np.int64), ret=np.asarray(ret_l, dtype=np.float32),
-        episode=np.asarray(ep_l, dtype=np.int64), episode_rewards=rewards, wall_s=time.perf_counter() - t0,
+        obs=np.asarray([o for ep in episodes for o in ep["obs"]], dtype=np.float32),
+        mask=np.asarray([m for ep in episodes for m in ep["mask"]]).astype(bool),
+        action=np.asarray([a for ep in episodes for a in ep["action"]], dtype=np.int64),
+        ret=np.asarray([r for ep in episodes for r in ep["ret"]], dtype=np.float32),
+        episode=np.concatenate([np.full(len(ep["action"]), i, dtype=np.int64) for i, ep in enumerate(episodes)]),
+        episode_rewards=[ep["total"] for ep in episodes], wall_s=time.perf_counter() - t0,
     )
 
 
