@@ -24,6 +24,8 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import os
+import shutil
 import sys
 from pathlib import Path
 from typing import Any, get_args
@@ -89,6 +91,18 @@ def resolve_config(args: argparse.Namespace) -> tuple[PPOConfig, str | None]:
     if "env_options" in given:
         given["env_options"] = dict(given["env_options"])
     resume = args.resume
+    if resume is not None and Path(resume).is_dir() and not (Path(resume) / "checkpoint.pt").exists():
+        # Killed before its first checkpoint: start that run over from its config (its logs go).
+        saved = Path(resume) / "config.json"
+        if not saved.exists():
+            raise SystemExit(f"--resume {resume}: no checkpoint.pt and no config.json there: nothing to resume")
+        base = json.loads(saved.read_text())
+        base.update(given)
+        base["run_dir"] = str(Path(resume))
+        for logs in ("csv", "tb"):
+            shutil.rmtree(Path(resume) / logs, ignore_errors=True)
+        print(f"{resume}: no checkpoint yet, starting the run over from its config.json", flush=True)
+        return config_from_dict(base), None
     if resume is not None:
         from tipcue.rl.checkpoint import load_checkpoint
 
@@ -124,7 +138,10 @@ def main(argv: list[str] | None = None) -> int:
 
     trainer = PPOTrainer(cfg, resume=resume)
     print(f"run dir: {trainer.run_dir}", flush=True)
-    (trainer.run_dir / "config.json").write_text(json.dumps(config_to_dict(cfg), indent=2))
+    config_json = trainer.run_dir / "config.json"  # atomically: a kill leaves the old or the new file
+    tmp = config_json.with_name(".config.json.tmp")
+    tmp.write_text(json.dumps(config_to_dict(cfg), indent=2))
+    os.replace(tmp, config_json)
     summary = trainer.run()
     c = summary["counters"]
     print(f"done: {c['iteration']} batches, {c['frames']} steps, {c['decisions']} decisions, "

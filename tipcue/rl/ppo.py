@@ -127,15 +127,40 @@ class EpisodeTracker:
         return finished
 
 
+def _csv_row_step(line: str) -> float | None:
+    """The step of a ``step,value`` log row, or None for anything else (a row cut by a kill)."""
+    parts = line.split(",")
+    if len(parts) != 2:
+        return None
+    try:
+        step = float(parts[0])
+        float(parts[1])
+    except ValueError:
+        return None
+    return step
+
+
+def _remove_unfinished_writes(run_dir: Path) -> None:
+    """Temp files of writes a kill interrupted (checkpoints, kept copies, config, CSV trims): the
+    files they were to replace are intact, so the temps are dropped."""
+    for pattern in (".checkpoint.pt.*.tmp", "checkpoints/*.tmp", ".config.json.tmp", "csv/**/.*.csv.tmp"):
+        for f in run_dir.glob(pattern):
+            f.unlink(missing_ok=True)
+
+
 def _trim_csv_logs(csv_root: Path, step: int) -> None:
-    """Drop CSV log rows after ``step`` (a resumed run logs them again)."""
+    """Drop CSV log rows after ``step`` (a resumed run logs them again) and any row a kill cut short;
+    each file is replaced atomically, so a kill during the trim leaves the old or the new file."""
     if not csv_root.is_dir():
         return
     for f in csv_root.rglob("*.csv"):
-        lines = f.read_text().splitlines()
-        keep = [ln for ln in lines if ln and float(ln.split(",", 1)[0]) <= step]
-        if len(keep) != len(lines):
-            f.write_text("".join(ln + "\n" for ln in keep))
+        text = f.read_text()
+        lines = text.splitlines()
+        keep = [ln for ln in lines if (s := _csv_row_step(ln)) is not None and s <= step]
+        if keep != lines or (text and not text.endswith("\n")):
+            tmp = f.with_name(f".{f.name}.tmp")
+            tmp.write_text("".join(ln + "\n" for ln in keep))
+            os.replace(tmp, f)
 
 
 class PPOTrainer:
@@ -155,6 +180,7 @@ class PPOTrainer:
             cfg.run_dir = str(Path("runs") / f"{cfg.preset}-{stamp}")
         self.run_dir = Path(cfg.run_dir)
         self.run_dir.mkdir(parents=True, exist_ok=True)
+        _remove_unfinished_writes(self.run_dir)
         torch.manual_seed(cfg.seed)
         np.random.seed(cfg.seed % 2**32)
         self.generator = torch.Generator().manual_seed(cfg.seed + 1)
