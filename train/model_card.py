@@ -7,6 +7,8 @@ run folder (config, CSV counters) and the held-out evaluation (train/evaluate.py
 
 Every number in the card comes from those files; ``--notes`` (Markdown) adds what the numbers mean
 (where it wins and loses), written by hand after reading the evaluation.
+``python train/model_card.py table ring6 string6 ...`` prints the shipped policies' summary table
+(README, docs/training.md) from ``docs/eval/NAME_heldout.json``.
 """
 
 from __future__ import annotations
@@ -105,7 +107,31 @@ def card(name: str, bc: dict, run_dir: Path, evaluation: dict, notes: str = "", 
     return "\n".join(lines)
 
 
+def shipped_table(names: list[str], eval_dir: Path) -> str:
+    """One row per shipped policy from its held-out evaluation (``EVAL_DIR/NAME_heldout.json``)."""
+    lines = ["| policy | trained on | held-out episodes | reward (mean ± std) | greedy | share of greedy | "
+             "paired difference (± s.e.) | episodes better | the clone's share |", "|---|---|---|---|---|---|---|---|---|"]
+    for name in names:
+        ev = json.loads((eval_dir / f"{name}_heldout.json").read_text())
+        summary = ev["summary"]
+        stats = summary["stats"]
+        ppo = next(p for p in stats if "-bc-ppo" in p or p == name or p.startswith(f"{name} "))
+        bc = next((p for p in stats if "bc-greedy" in p or p.startswith("behaviour clone")), None)
+        env = summary["env"]
+        s, g = stats[ppo], stats[summary["reference"]]
+        lines.append(
+            f"| `{name}` | {env['constellation']}-{env['n_satellites']} | {s['n']} | {s['mean']:,.1f} ± {s['std']:,.1f} | "
+            f"{g['mean']:,.1f} ± {g['std']:,.1f} | **{s['share_of_reference_pct']:.1f} %** | "
+            f"{s['paired_diff_mean']:+.1f} ± {s['paired_diff_se']:.1f} | {s['episodes_better']}/{s['n']} | "
+            + (f"{stats[bc]['share_of_reference_pct']:.1f} % |" if bc else " |"))
+    return "\n".join(lines)
+
+
 def main(argv=None) -> int:
+    if argv is None and len(sys.argv) > 1 and sys.argv[1] == "table":
+        names = sys.argv[2:]
+        print(shipped_table(names, Path("docs/eval")))
+        return 0
     p = argparse.ArgumentParser(prog="train/model_card.py", description=__doc__.split("\n\n")[0])
     p.add_argument("--name", required=True)
     p.add_argument("--bc", required=True, help="the cloning report (train/bc.py writes it beside its checkpoint)")
