@@ -173,3 +173,17 @@ def test_plus_coverage_age_sees_the_leaders_scans_only_when_told(comm):
         assert np.allclose(age, np.minimum(t, 1e4), atol=0.1)
     else:  # sat_0 scans 90 s of every 180 s of its track: about half of sat_1's look-aheads are fresh
         assert np.mean(age[late] < 0.5 * t[late]) > 0.3 and age[late].min() < 300.0
+
+
+def test_the_plus_observation_changes_nothing_else():
+    """Greedy reads only Table 1: the same episode, event for event, with either variant."""
+    from tipcue.policies import make_policy
+    from tipcue.rollout import run_episode
+
+    logs = []
+    for variant in ("paper", "plus"):
+        env = tipcue.parallel_env(n_satellites=4, target_rate_per_hour=1500.0, episode_orbits=0.4, observation=variant)
+        run_episode(env, make_policy("greedy"), seed=11)
+        logs.append(env.event_log.tables())
+    assert logs[0]["images"].size > 5
+    assert all(np.array_equal(logs[0][k], logs[1][k]) for k in logs[0])
