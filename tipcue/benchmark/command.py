@@ -108,7 +108,7 @@ def run(args) -> int:
         print(summary)
     if args.no_report:
         return 0
-    from .report import build_report, write_markdown
+    from .report import build_report, results_text, write_markdown
 
     report = build_report(out, figures_dir=args.figures, focus=args.focus, reference=args.reference)
     elapsed = time.perf_counter() - t0
@@ -125,7 +125,8 @@ def run(args) -> int:
         provenance = "" if runtime is not None else (
             f"(Made from results partly or wholly computed earlier: {ran} of {len(report.rows)} episodes ran in "
             f"the invocation that wrote this page, which took {elapsed:.0f} s.)")
-        path = write_markdown(report, args.docs, cmd, runtime, grid.describe(), provenance)
+        grid_text = grid.describe() if not args.report_only else results_text(report.rows)
+        path = write_markdown(report, args.docs, cmd, runtime, grid_text, provenance)
         print(f"wrote {path}")
     print(f"bench: {elapsed:.1f} s")
     return 0
