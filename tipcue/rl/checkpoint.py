@@ -162,18 +162,27 @@ def load_policy(path: str | os.PathLike, deterministic: bool = True) -> Checkpoi
     """Load the policy of a checkpoint (file or run folder) for evaluation or rollouts."""
     state = load_checkpoint(path)
     cfg = state.get("config", {})
-    overrides = {"n_obs_targets": cfg["n_obs_targets"]} if cfg.get("env") == "tipcue" else {}
+    overrides = {}
+    if cfg.get("env") == "tipcue":  # the env settings the network's input needs
+        overrides = {"n_obs_targets": cfg["n_obs_targets"]}
+        observation = dict(cfg.get("env_options") or {}).get("observation")
+        if observation is not None:
+            overrides["observation"] = observation
     return CheckpointPolicy(build_model(state), deterministic=deterministic, env_overrides=overrides)
 
 
 def policy_loader(path: str, n_obs_targets: int, seed: int | None = None) -> CheckpointPolicy:
     """``tipcue.policies`` loader for ``checkpoint:PATH`` (``tipcue rollout --policy checkpoint:PATH``):
     the argmax policy of the checkpoint, checked against the env's observation size."""
+    from ..env.observation import ObsLayout
+
     policy = load_policy(path, deterministic=True)
-    expected = 12 + 7 * int(n_obs_targets)
+    observation = policy.env_overrides.get("observation", "paper")
+    expected = ObsLayout(int(n_obs_targets), observation).size
     if policy.model.obs_dim != expected:
         raise ValueError(
             f"checkpoint {path!r} was trained on {policy.model.obs_dim} observations, the env gives "
-            f"{expected} (n_obs_targets={n_obs_targets}); a toy-env checkpoint cannot drive tipcue"
+            f"{expected} (n_obs_targets={n_obs_targets}, observation={observation!r}); a toy-env checkpoint "
+            "cannot drive tipcue"
         )
     return policy
