@@ -164,8 +164,6 @@ class TipCueSimulation:
         self.first_reveal_s = np.full(n_t, np.inf)
         self.first_scanner = np.full(n_t, -1, dtype=np.intp)
         self.first_imager = np.full(n_t, -1, dtype=np.intp)
-        # Oracle knowledge: targets [:_n_revealed] are in every K_s; [:_n_listed[s]] were offered
-        # to satellite s's upcoming list.
         # Plus observation: the ground points scans saw (ECEF unit vectors), when, when their scan
         # ended (non-decreasing: appended as scans end) and by whom, in growing buffers of which
         # the first _n_scan_points rows are filled; each satellite's last scan end.
@@ -175,6 +173,8 @@ class TipCueSimulation:
         self._scan_by = np.zeros(256, dtype=np.intp)
         self._n_scan_points = 0
         self.last_scan_end_s = np.zeros(n)
+        # Oracle knowledge: targets [:_n_revealed] are in every K_s; [:_n_listed[s]] were offered
+        # to satellite s's upcoming list.
         self._oracle = cfg.knowledge == "oracle"
         self._n_revealed = 0
         self._n_listed = np.zeros(n, dtype=np.intp)
@@ -202,16 +202,18 @@ class TipCueSimulation:
         """
         t = self.t_s
         rows = np.full((sats.size, self.n_obs), -1, dtype=np.intp)
+        counts = np.zeros(sats.size)  # every upcoming target, not only the first N (plus observation)
         if self._oracle:
             self._oracle_reveal()
         for i, s in enumerate(sats.tolist()):
             if self._oracle:
                 self._oracle_list(s)
-            held = self.upcoming.first(s, t, self.n_obs)
+            upcoming = self.upcoming.rows(s, t)
+            held = upcoming[: self.n_obs]
             rows[i, : held.size] = held
+            counts[i] = upcoming.size
         self._obs_rows[sats] = rows
         valid = rows >= 0
-        counts = [self.upcoming.rows(s, t).size for s in sats.tolist()] if self.layout.plus else None
         w = self.windows
         if w.n_windows:
             safe = np.where(valid, rows, 0)
@@ -237,7 +239,7 @@ class TipCueSimulation:
         lay = self.layout
         g = lay.plus_global.start
         cap = PLUS_TIME_CAP_S
-        obs[:, g] = np.asarray(counts, dtype=float) / self.n_obs
+        obs[:, g] = counts / self.n_obs
         obs[:, g + 1] = np.minimum(t - self.last_scan_end_s[sats], cap) / TIME_SCALE_S
         obs[:, g + 2] = self._coverage_age_s(sats, t) / TIME_SCALE_S
         obs[:, g + 3] = (self.k_final * self.control_period_s - t) / PLUS_EPISODE_SCALE_S

@@ -61,7 +61,3 @@ class UpcomingTargets:
             rows = np.union1d(rows[~closed], nxt[nxt >= 0])
             self._set(sat, rows)
         return rows
-
-    def first(self, sat: int, t_s: float, n: int) -> np.ndarray:
-        """The first ``n`` (or fewer) upcoming window rows of ``sat`` at ``t_s``."""
-        return self.rows(sat, t_s)[:n]
