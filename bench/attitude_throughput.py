@@ -22,10 +22,10 @@ import platform
 import time
 
 import mujoco
+import numba
 import numpy as np
 
 from tipcue.attitude import AttitudeConfig, AttitudeSim
-from tipcue.attitude import _kernels as K
 from tipcue.orbit import OMEGA_EARTH_RAD_S, Ephemeris, latlon_to_ecef, ring
 
 
@@ -100,22 +100,16 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--quick", action="store_true", help="short runs (smoke test)")
-    parser.add_argument("--backends", default=None, help="comma-separated: numba,numba-pyloop,numpy")
+    parser.add_argument("--backends", default=None, help="comma-separated: numba,numba-pyloop")
     args = parser.parse_args()
-    backends = (
-        args.backends.split(",")
-        if args.backends
-        else (["numba", "numba-pyloop", "numpy"] if K.HAVE_NUMBA else ["numpy"])
-    )
+    backends = args.backends.split(",") if args.backends else ["numba", "numba-pyloop"]
     scale = 0.05 if args.quick else 1.0
     print(json.dumps({"machine": platform.processor() or platform.machine(), "python": platform.python_version(),
-                      "mujoco": mujoco.__version__, "numba": K.HAVE_NUMBA}))  # fmt: skip
+                      "mujoco": mujoco.__version__, "numba": numba.__version__}))  # fmt: skip
     for case in ("nadir", "retarget"):
         for n_sat in (1, 6, 36):
             for backend in backends:
                 base = {1: 6000.0, 6: 6000.0, 36: 1800.0}[n_sat]
-                if backend == "numpy":
-                    base = min(base, 600.0)
                 duration = max(60.0, math.floor(base * scale / 60.0) * 60.0)
                 print(json.dumps(run_case(case, n_sat, backend, duration, args.repeats)), flush=True)
 

@@ -19,20 +19,16 @@ from tipcue.attitude import (
     PointingMode,
     build_model,
     dcm_to_mrp,
-    mrp_steering,
     mrp_subtract,
     mrp_to_dcm,
     mrp_to_quat,
     quat_to_dcm_NB,
     quat_to_mrp,
-    rate_servo,
     satellite_parameters,
     slew,
-    wheel_motor_torque,
 )
 from tipcue.attitude import _kernels as K
-from tipcue.attitude.pointing import reference_chunk
-from tipcue.orbit import OMEGA_EARTH_RAD_S, R_EARTH_M, Ephemeris, ecef_to_eci, latlon_to_ecef, ring
+from tipcue.orbit import OMEGA_EARTH_RAD_S, R_EARTH_M, Ephemeris, acceleration_eci, ecef_to_eci, latlon_to_ecef, ring
 
 RPM = 2.0 * math.pi / 60.0
 AXIS_111 = np.ones(3) / math.sqrt(3.0)
@@ -48,7 +44,7 @@ PROFILES = {
     "bsk-rl-defaults": dict(omega_max=math.radians(3.0), u_max=0.2, settle_0rpm_s=56.0, settle_loaded_s=97.0),
 }
 
-BACKENDS = ["numba", "numba-pyloop", "numpy"] if K.HAVE_NUMBA else ["numpy"]
+BACKENDS = ["numba", "numba-pyloop"]
 
 
 # ============================================================================ plain-Python references
@@ -305,41 +301,59 @@ def _random_fsw_case(rng):
 
 @pytest.mark.parametrize("profile", ["paper", "bsk-rl-defaults"])
 @pytest.mark.parametrize("feedforward", [True, False])
-def test_numpy_laws_match_reference(feedforward, profile):
+def test_compiled_laws_match_reference_with_moving_references(feedforward, profile, orbit3):
+    """Steering, servo (with the reference rate and its derivative) and wheel limits of the compiled
+    flight software against the plain-Python laws, for nadir and target pointing from random states."""
     rng = np.random.default_rng(11)
     cfg = attitude_config(profile, steering_feedforward=feedforward)
     gains = cfg.gains
-    u_max = cfg.wheel_max_torque_N_m
     # The published values, typed in (paper: reference [11]; else BSK-RL 1.3.8's defaults).
-    P, omega_max, u_max_published = (30.0, 0.087, 0.4) if profile == "paper" else (150.0, math.radians(3.0), 0.2)
-    assert (gains.P, gains.omega_max_rad_s, u_max) == (P, omega_max, u_max_published)
+    P, omega_max, u_max = (30.0, 0.087, 0.4) if profile == "paper" else (150.0, math.radians(3.0), 0.2)
+    assert (gains.P, gains.omega_max_rad_s, cfg.wheel_max_torque_N_m) == (P, omega_max, u_max)
     assert gains.integral_limit == pytest.approx(0.04, rel=1e-12)  # BSK-RL: 2 / Ki * 0.1 at Ki = 5
-    inertia = (82.1, 98.4, 121.0)
-    for _ in range(200):
-        c = _random_fsw_case(rng)
-        w_ref, wp_ref = ref_steering(c["sigma"], 0.25, 3.0, omega_max, feedforward)
-        w, wp = mrp_steering(c["sigma"][None], gains)
-        np.testing.assert_allclose(w[0], w_ref, rtol=1e-12, atol=1e-16)
-        np.testing.assert_allclose(wp[0], wp_ref, rtol=1e-12, atol=1e-16)
-        lr_ref, z_ref = ref_servo(
-            c["omega"], w_ref, wp_ref, c["w_rn"], c["dw_rn"], c["wheel"], c["z"], 1.0, inertia, 0.0796, P, 5.0, 0.04
-        )
-        lr, z = rate_servo(c["omega"], w, wp, c["w_rn"], c["dw_rn"], c["wheel"], c["z"], 1.0, inertia, 0.0796, gains)
-        np.testing.assert_allclose(lr[0], lr_ref, rtol=1e-12, atol=1e-12)
-        np.testing.assert_allclose(z[0], z_ref, rtol=1e-12, atol=1e-15)
-        u_ref = ref_wheel_limits(lr_ref, c["wheel"], 1.0, 0.0796, u_max_published, 6000 * RPM)
-        u = wheel_motor_torque(lr, c["wheel"], 1.0, 0.0796, u_max, 6000 * RPM)
-        np.testing.assert_allclose(u[0], u_ref, rtol=1e-12, atol=1e-15)
+    sim = AttitudeSim(3, cfg, ephemeris=orbit3, theta0_rad=0.7)
+    p = sim.satellite
+    modes = np.array([PointingMode.NADIR, PointingMode.TARGET, PointingMode.NADIR], dtype=np.int64)
+    for _ in range(40):
+        sigma_bn = rng.uniform(-1, 1, (3, 3)) * 0.8
+        omega = rng.normal(0, 0.02, (3, 3))
+        wheel = rng.uniform(-5900, 5900, (3, 3)) * RPM
+        t0 = float(rng.uniform(0, 3000))
+        sim.reset(sigma_bn, omega, wheel, t_s=t0)
+        z0 = rng.uniform(-0.05, 0.05, (3, 3))
+        sim._z[:] = z0
+        target = latlon_to_ecef(np.radians(rng.uniform(-60, 60)), np.radians(rng.uniform(-180, 180)))
+        sim.point_nadir([0, 2])
+        sim.point_at(1, target)
+        targets = np.zeros((3, 3))
+        targets[1] = target
+        theta = 0.7 + OMEGA_EARTH_RAD_S * t0
+        refs_n = _plain_references(orbit3, t0, theta, modes, targets)
+        sigma_br, lr, u = sim.sigma_BR, sim.required_torque_N_m, sim.wheel_torque_N_m
+        for s in range(3):
+            c_bn = ref_dcm(sigma_bn[s])
+            w_rn = [sum(c_bn[i][j] * refs_n[s][1][j] for j in range(3)) for i in range(3)]
+            dw_rn = [sum(c_bn[i][j] * refs_n[s][2][j] for j in range(3)) for i in range(3)]
+            w, wp = ref_steering(sigma_br[s], 0.25, 3.0, omega_max, feedforward)
+            lr_ref, z_ref = ref_servo(omega[s], w, wp, w_rn, dw_rn, wheel[s], z0[s], 1.0,
+                                      p.hub_inertia_B_kg_m2, p.wheel_spin_inertia_kg_m2, P, 5.0, 0.04)  # fmt: skip
+            np.testing.assert_allclose(lr[s], lr_ref, rtol=1e-9, atol=1e-11)
+            np.testing.assert_allclose(sim._z_new[s], z_ref, rtol=1e-12, atol=1e-15)
+            u_ref = ref_wheel_limits(lr_ref, wheel[s], 1.0, p.wheel_spin_inertia_kg_m2, u_max, 6000 * RPM)
+            np.testing.assert_allclose(u[s], u_ref, rtol=1e-9, atol=1e-11)
 
 
 def test_integral_off_when_ki_is_zero():
-    gains = ControllerGains(Ki=0.0)
-    lr, z = rate_servo(np.ones(3) * 0.01, np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3),
-                       np.ones(3) * 0.02, 1.0, (82.1, 98.4, 121.0), 0.0796, gains)  # fmt: skip
-    np.testing.assert_array_equal(z, 0.0)
+    sim = AttitudeSim(1, AttitudeConfig(gains=ControllerGains(Ki=0.0)))
+    sim.reset(np.zeros((1, 3)), np.full((1, 3), 0.01), np.zeros((1, 3)))
+    sim._z[:] = 0.02
+    sim.hold(None, np.zeros((1, 3)))
+    lr = sim.required_torque_N_m
+    np.testing.assert_array_equal(sim._z_new, 0.0)
+    p = sim.satellite
     lr_ref, _ = ref_servo([0.01] * 3, [0] * 3, [0] * 3, [0] * 3, [0] * 3, [0] * 3, [0.02] * 3, 1.0,
-                          (82.1, 98.4, 121.0), 0.0796, gains.P, 0.0, 0.04)  # fmt: skip
-    np.testing.assert_allclose(lr, lr_ref, rtol=1e-13)
+                          p.hub_inertia_B_kg_m2, p.wheel_spin_inertia_kg_m2, sim.config.gains.P, 0.0, 0.04)  # fmt: skip
+    np.testing.assert_allclose(lr[0], lr_ref, rtol=1e-13)
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
@@ -422,21 +436,47 @@ def test_two_axis_pointing_matches_reference(backend, orbit3):
         np.testing.assert_allclose(sim.rate_error_B_rad_s, omega - sim.reference_rate_B_rad_s, atol=1e-15)
 
 
-@pytest.mark.skipif(not K.HAVE_NUMBA, reason="numba not installed")
+def _plain_references(ephemeris, t, theta, modes, target_ecef):
+    """Per satellite: the desired direction, its angular velocity and that rate's derivative (ECI),
+    from the line of sight rho (satellite to target or Earth centre) by the formulas of
+    tipcue.attitude.pointing, one satellite at a time; None for HOLD."""
+    r, v = ephemeris.at(t)
+    a = acceleration_eci(r, v, j2=True)
+    out = []
+    for s, mode in enumerate(modes):
+        if mode == PointingMode.HOLD:
+            out.append(None)
+            continue
+        if mode == PointingMode.NADIR:
+            rho, rho_d, rho_dd = -r[s], -v[s], -a[s]
+        else:
+            g = ecef_to_eci(target_ecef[s], theta)
+            g_d = OMEGA_EARTH_RAD_S * np.array([-g[1], g[0], 0.0])
+            g_dd = -(OMEGA_EARTH_RAD_S**2) * np.array([g[0], g[1], 0.0])
+            rho, rho_d, rho_dd = g - r[s], g_d - v[s], g_dd - a[s]
+        q2 = float(rho @ rho)
+        c1 = np.array(cross(rho, rho_d))
+        u = rho / math.sqrt(q2)
+        w = c1 / q2
+        wd = np.array(cross(rho, rho_dd)) / q2 - 2.0 * float(rho @ rho_d) * c1 / q2**2
+        out.append((u, w, wd))
+    return out
+
+
 def test_compiled_references_match_orbit_layer(orbit3):
-    """The kernel's in-loop ephemeris interpolation and references equal the orbit layer's."""
+    """The kernel's in-loop ephemeris interpolation and references equal the line-of-sight formulas
+    on the orbit layer's states and accelerations."""
     rng = np.random.default_rng(2)
     modes = np.array([PointingMode.NADIR, PointingMode.TARGET, PointingMode.HOLD], dtype=np.int64)
     target = np.zeros((3, 3))
     target[1] = latlon_to_ecef(0.3, -1.2)
-    eph = (np.stack([orbit3.r_eci_m, orbit3.v_eci_m_s, orbit3.a_eci_m_s2]), orbit3.step_s)
     for t in np.concatenate([[0.0, orbit3.duration_s], rng.uniform(0, orbit3.duration_s, 30)]):
         theta = 0.3 + OMEGA_EARTH_RAD_S * t
         got = np.zeros((3, 9))
-        K.references_numba(t, theta, *eph, modes, target, got)
-        r, v = orbit3.at_time_major(np.array([t]))
-        want = reference_chunk(r, v, np.array([theta]), modes, target)[0]
-        np.testing.assert_allclose(got, want, rtol=1e-11, atol=1e-18)
+        K.references(t, theta, orbit3.grid, orbit3.step_s, modes, target, got)
+        want = _plain_references(orbit3, t, theta, modes, target)
+        for s in (0, 1):
+            np.testing.assert_allclose(got[s], np.concatenate(want[s]), rtol=1e-11, atol=1e-18)
         np.testing.assert_array_equal(got[2], 0.0)
 
 
@@ -619,20 +659,16 @@ def test_same_seed_same_trajectory_bit_for_bit(backend, orbit3):
     np.testing.assert_array_equal(w1, w2)
 
 
-@pytest.mark.skipif(not K.HAVE_NUMBA, reason="numba not installed")
-def test_backends_agree(orbit3):
+def test_backends_agree_bit_for_bit(orbit3):
     trajs = {}
-    for backend in ("numba", "numba-pyloop", "numpy"):
+    for backend in ("numba", "numba-pyloop"):
         sim = AttitudeSim(3, AttitudeConfig(backend=backend), ephemeris=orbit3)
         sim.reset_random(np.random.default_rng(9))
         sim.point_nadir([0, 1])
         sim.point_at(2, latlon_to_ecef(-0.2, 1.0))
         trajs[backend] = sim.advance_recorded(300)
-    for field in ("sigma_BN", "omega_BN_B", "wheel_speed_rad_s", "wheel_torque_N_m"):
+    for field in ("sigma_BN", "omega_BN_B", "wheel_speed_rad_s", "wheel_torque_N_m", "sigma_BR", "rate_error_B_rad_s"):
         np.testing.assert_array_equal(getattr(trajs["numba"], field), getattr(trajs["numba-pyloop"], field))
-        np.testing.assert_allclose(
-            getattr(trajs["numba"], field), getattr(trajs["numpy"], field), rtol=1e-7, atol=1e-10
-        )
 
 
 def test_divergence_raises_a_clear_error():
@@ -727,6 +763,7 @@ def test_gains_validation(kwargs, field):
         (dict(fsw_inertia_B_kg_m2=(1.0, 2.0)), "fsw_inertia_B_kg_m2"),
         (dict(fsw_inertia_B_kg_m2=(1.0, -2.0, 3.0)), "fsw_inertia_B_kg_m2"),
         (dict(backend="fortran"), "backend"),
+        (dict(backend="numpy"), "numpy back-end was removed"),
         (dict(gains="fast"), "gains"),
     ],
 )

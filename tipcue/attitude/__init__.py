@@ -12,7 +12,7 @@
 Knows nothing of targets' meaning, instruments or RL; uses :mod:`tipcue.orbit` for orbits.
 """
 
-from .control import ControllerGains, mrp_steering, rate_loop_gain, rate_servo, wheel_motor_torque
+from .control import ControllerGains, rate_loop_gain
 from .model import SatelliteParameters, build_model, satellite_parameters
 from .mrp import (
     dcm_to_mrp,
@@ -24,7 +24,7 @@ from .mrp import (
     quat_to_dcm_NB,
     quat_to_mrp,
 )
-from .pointing import PointingMode, line_of_sight_reference, nadir_reference, target_reference, two_axis_error
+from .pointing import PointingMode
 from .sim import (
     RPM_TO_RAD_S,
     AttitudeConfig,
@@ -38,10 +38,7 @@ from .slew import SlewResult, slew
 
 __all__ = [
     "ControllerGains",
-    "mrp_steering",
     "rate_loop_gain",
-    "rate_servo",
-    "wheel_motor_torque",
     "SatelliteParameters",
     "build_model",
     "satellite_parameters",
@@ -54,10 +51,6 @@ __all__ = [
     "quat_to_dcm_NB",
     "quat_to_mrp",
     "PointingMode",
-    "line_of_sight_reference",
-    "nadir_reference",
-    "target_reference",
-    "two_axis_error",
     "RPM_TO_RAD_S",
     "AttitudeConfig",
     "AttitudeDivergenceError",

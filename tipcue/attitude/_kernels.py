@@ -1,27 +1,25 @@
-"""Compiled (numba) flight software and stepping loop, plus the numpy equivalent.
+"""The flight software and the stepping loop, compiled (numba): the one implementation.
 
-Both back-ends implement one *evaluation* at a control instant ``t_k``: read the state from
-MuJoCo's ``qpos``/``qvel``, form the pointing reference at ``t_k`` (:mod:`tipcue.attitude.pointing`)
-and the attitude error, run the MRP steering law and the rate servo
-(:mod:`tipcue.attitude.control`), apply the wheel limits and write the motor torques into
-``ctrl``. The integral of the rate error is written to ``z_new``; the caller commits it
-(``z[:] = z_new``) only when it then steps the physics, so an evaluation can be repeated without
-side effects.
-
-The numpy back-end takes the reference row ``[S, 9]`` (direction, its angular velocity and that
-rate's derivative, ECI) from :func:`tipcue.attitude.pointing.reference_chunk` on the orbit layer's
-``Ephemeris.at_time_major``. The numba kernel computes the same in the loop, interpolating the
-ephemeris grid with the same quintic Hermite polynomial as :class:`tipcue.orbit.Ephemeris` and the
-same point-mass + J2 acceleration as :func:`tipcue.orbit.acceleration_eci` (the tests hold the two
-to rounding), so the stepping loop needs no numpy work at all.
+One *evaluation* at a control instant ``t_k``: read the state from MuJoCo's ``qpos``/``qvel``, form
+the pointing reference at ``t_k`` (the semantics of :mod:`tipcue.attitude.pointing`: the ephemeris
+interpolated and the point-mass + J2 acceleration by the orbit layer's compiled functions,
+:mod:`tipcue.orbit._compiled`), the attitude error, the MRP steering law and the full nonlinear rate
+servo (the laws of :mod:`tipcue.attitude.control`), the wheel torque and speed limits, and write the
+motor torques into ``ctrl``. The integral of the rate error is written to ``z_new``; the caller
+commits it (``z[:] = z_new``) only when it then steps the physics, so an evaluation can be repeated
+without side effects. The tests hold every piece against plain-Python references written from the
+published laws (``tests/test_attitude.py``).
 
 Other arrays (S satellites): ``modes [S]`` (int64), ``target_ecef [S, 3]``, ``hold_sigma_RN [S, 3]``,
 ``z`` / ``z_new [S, 3]``, ``out [S, N_OUT]`` (the evaluation's results, columns below) and
-``params [N_PARAMS]`` (gains and limits, indices below).
+``params [N_PARAMS]`` (gains and limits, indices below; built by :class:`FlightSoftwareParameters`
+in :mod:`tipcue.attitude.sim`).
 
-The numba loop ``advance_loop_numba`` calls MuJoCo's C ``mj_step`` directly (by its address in the
-``mujoco`` package's library), one physics step at a time, which is exactly what
-``mujoco.mj_step(m, d, nstep=k)`` does, without returning to Python between control steps.
+The loop ``advance_loop`` calls MuJoCo's C ``mj_step`` directly (by its address in the ``mujoco``
+package's library), one physics step at a time, which is exactly what ``mujoco.mj_step(m, d,
+nstep=k)`` does, without returning to Python between control steps. Where that address cannot be
+found, :class:`tipcue.attitude.AttitudeSim` loops in Python over ``mujoco.mj_step`` around the same
+compiled evaluation (bit for bit the same trajectories).
 """
 
 from __future__ import annotations
@@ -34,22 +32,15 @@ import os
 import mujoco
 import numpy as np
 
-from tipcue.orbit import J2_EARTH, MU_EARTH_M3_S2, OMEGA_EARTH_RAD_S, R_EARTH_M
-from tipcue.orbit.propagator import HERMITE5_MONOMIAL as _HERMITE5
+import numba
+from llvmlite import ir
+from numba import types
+from numba.extending import intrinsic
 
-from .control import mrp_steering, rate_servo, wheel_motor_torque
-from .pointing import PointingMode, two_axis_error
+from tipcue.orbit import OMEGA_EARTH_RAD_S
+from tipcue.orbit._compiled import gravity, hermite_state, hermite_weights
 
-try:  # numba is optional: without it the numpy back-end is used.
-    import numba
-    from llvmlite import ir
-    from numba import types
-    from numba.extending import intrinsic
-
-    HAVE_NUMBA = True
-except ImportError:  # pragma: no cover - exercised only where numba is absent
-    numba = None
-    HAVE_NUMBA = False
+from .pointing import PointingMode
 
 # params indices
 P_K1, P_K3, P_OMEGA_MAX, P_P, P_KI, P_INT_LIMIT, P_FEEDFORWARD, P_DT = range(8)
@@ -86,162 +77,23 @@ MODE_HOLD = int(PointingMode.HOLD)
 #: Status returned by an evaluation: 0 is fine, ``s + 1`` flags satellite ``s`` as diverged.
 STATUS_OK = 0
 
-# the constants of tipcue.orbit.acceleration_eci, evaluated in the same order
-_MU = MU_EARTH_M3_S2
-_J2_K = -1.5 * J2_EARTH * MU_EARTH_M3_S2 * R_EARTH_M**2
 _OMEGA_E = OMEGA_EARTH_RAD_S
 _OMEGA_E2 = OMEGA_EARTH_RAD_S**2
 
-
-# ----------------------------------------------------------------------------- numpy back-end
-def evaluate_numpy(qpos, qvel, ctrl, ref_row, modes, hold_sigma_RN, z, z_new, out, params, gains):
-    """One evaluation for all satellites against references ``ref_row [S, 9]`` (vectorized numpy)."""
-    n_s = modes.shape[0]
-    q = qpos.reshape(n_s, 7)[:, :4]
-    vel = qvel.reshape(n_s, 6)
-    omega, wheel = vel[:, :3], vel[:, 3:]
-    bad = ~(np.all(np.isfinite(q), axis=1) & np.all(np.isfinite(vel), axis=1))
-    bad |= np.any(np.abs(omega) > params[P_DIVERGE_RATE], axis=1)
-    if np.any(bad):
-        return int(np.flatnonzero(bad)[0]) + 1
-    q = q / np.linalg.norm(q, axis=1, keepdims=True)
-    w, x, y, zq = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
-    # R = [NB]; rows of [BN] = columns of R.
-    r = np.empty((n_s, 3, 3))
-    r[:, 0, 0] = 1.0 - 2.0 * (y * y + zq * zq)
-    r[:, 0, 1] = 2.0 * (x * y - w * zq)
-    r[:, 0, 2] = 2.0 * (x * zq + w * y)
-    r[:, 1, 0] = 2.0 * (x * y + w * zq)
-    r[:, 1, 1] = 1.0 - 2.0 * (x * x + zq * zq)
-    r[:, 1, 2] = 2.0 * (y * zq - w * x)
-    r[:, 2, 0] = 2.0 * (x * zq - w * y)
-    r[:, 2, 1] = 2.0 * (y * zq + w * x)
-    r[:, 2, 2] = 1.0 - 2.0 * (x * x + y * y)
-    sigma_br = np.zeros((n_s, 3))
-    omega_rn = np.zeros((n_s, 3))
-    domega_rn = np.zeros((n_s, 3))
-    two_axis = modes != MODE_HOLD
-    if np.any(two_axis):
-        ref = ref_row[two_axis]
-        rt = r[two_axis]
-        d_b = np.einsum("sij,si->sj", rt, ref[:, 0:3])
-        omega_rn[two_axis] = np.einsum("sij,si->sj", rt, ref[:, 3:6])
-        domega_rn[two_axis] = np.einsum("sij,si->sj", rt, ref[:, 6:9])
-        sigma_br[two_axis] = two_axis_error(np.array([0.0, 0.0, 1.0]), d_b)
-    hold = modes == MODE_HOLD
-    if np.any(hold):
-        s_rn = hold_sigma_RN[hold]
-        s2 = np.sum(s_rn * s_rn, axis=1, keepdims=True)
-        r0 = (1.0 - s2) / (1.0 + s2)
-        rv = 2.0 * s_rn / (1.0 + s2)
-        qv = q[hold, 1:]
-        q0 = q[hold, :1]
-        e0 = r0 * q0 + np.sum(rv * qv, axis=1, keepdims=True)
-        ev = r0 * qv - q0 * rv - np.cross(rv, qv)
-        flip = np.where(e0 < 0.0, -1.0, 1.0)
-        sigma_br[hold] = (flip * ev) / (1.0 + flip * e0)
-    omega_ast, omega_ast_p = mrp_steering(sigma_br, gains)
-    inertia = params[P_IX : P_IZ + 1]
-    js = params[P_JS]
-    dt = params[P_DT]
-    lr, z_next = rate_servo(omega, omega_ast, omega_ast_p, omega_rn, domega_rn, wheel, z, dt, inertia, js, gains)
-    u = wheel_motor_torque(lr, wheel, dt, js, params[P_U_MAX], params[P_OMEGA_W_MAX])
-    ctrl[:] = u.reshape(-1)
-    z_new[:] = z_next
-    err = np.linalg.norm(sigma_br, axis=1)
-    out[:, O_SIGMA_BR : O_SIGMA_BR + 3] = sigma_br
-    out[:, O_OMEGA_BR : O_OMEGA_BR + 3] = omega - omega_rn
-    out[:, O_ERR_NORM] = err
-    out[:, O_BORESIGHT_N : O_BORESIGHT_N + 3] = r[:, :, 2]
-    out[:, O_U : O_U + 3] = u
-    out[:, O_LR : O_LR + 3] = lr
-    out[:, O_OMEGA_RN_B : O_OMEGA_RN_B + 3] = omega_rn
-    rate_err = np.linalg.norm(omega - omega_rn, axis=1)
-    out[:, O_SETTLED] = (err <= params[P_SETTLE_TOL]) & (rate_err <= params[P_SETTLE_RATE_TOL])
-    return STATUS_OK
+_jit = numba.njit(cache=True, nogil=True, fastmath=False, error_model="numpy")
 
 
-def record_numpy(rec, k, qpos, qvel, out):
-    """Write one recorded row ``rec[k]`` (see the ``R_*`` columns)."""
-    n_s = out.shape[0]
-    q = qpos.reshape(n_s, 7)[:, :4]
-    q = np.where(q[:, :1] < 0.0, -q, q) / np.linalg.norm(q, axis=1, keepdims=True)
-    vel = qvel.reshape(n_s, 6)
-    row = rec[k]
-    row[:, R_SIGMA_BN : R_SIGMA_BN + 3] = q[:, 1:] / (1.0 + q[:, :1])
-    row[:, R_OMEGA_BN : R_OMEGA_BN + 3] = vel[:, :3]
-    row[:, R_WHEEL : R_WHEEL + 3] = vel[:, 3:]
-    row[:, R_ERR_NORM] = out[:, O_ERR_NORM]
-    row[:, R_BORESIGHT_N : R_BORESIGHT_N + 3] = out[:, O_BORESIGHT_N : O_BORESIGHT_N + 3]
-    row[:, R_U : R_U + 3] = out[:, O_U : O_U + 3]
-    row[:, R_SIGMA_BR : R_SIGMA_BR + 3] = out[:, O_SIGMA_BR : O_SIGMA_BR + 3]
-    row[:, R_OMEGA_BR : R_OMEGA_BR + 3] = out[:, O_OMEGA_BR : O_OMEGA_BR + 3]
-
-
-def stop_met(out, stop_mask, stop_mode) -> bool:
-    """Whether the satellites in ``stop_mask`` are settled: ``stop_mode`` 1 = any, 2 = all."""
-    if stop_mode == 0:
-        return False
-    settled = out[stop_mask, O_SETTLED] > 0.5
-    if settled.size == 0:
-        return False
-    return bool(np.any(settled)) if stop_mode == 1 else bool(np.all(settled))
-
-
-# ----------------------------------------------------------------------------- numba back-end
-def _hermite_weights(eph_h, n_grid, t, w):
-    """Grid index and quintic Hermite weights at ``t`` (the same for every satellite): ``w[0:6]``
-    for positions, ``w[6:12]`` for velocities (:meth:`tipcue.orbit.Ephemeris.at_time_major`)."""
-    h = eph_h
-    kg = int(t // h)
-    if kg > n_grid - 2:
-        kg = n_grid - 2
-    x = (t - kg * h) / h
-    # w[i] = sum_m M[i, m] x^m and its derivative, M = tipcue.orbit's HERMITE5_MONOMIAL.
-    for i in range(6):
-        wi = _HERMITE5[i, 5]
-        dwi = 5.0 * _HERMITE5[i, 5]
-        for m in range(4, 0, -1):
-            wi = wi * x + _HERMITE5[i, m]
-            dwi = dwi * x + m * _HERMITE5[i, m]
-        w[i] = wi * x + _HERMITE5[i, 0]
-        w[6 + i] = dwi
-    return kg
-
-
-def _hermite_state(eph, eph_h, kg, w, s, rv):
-    """Satellite ``s``'s ECI position and velocity into ``rv[0:3]``, ``rv[3:6]``: the interpolation
-    of :meth:`tipcue.orbit.Ephemeris.at_time_major`, term for term. ``eph [3, K, S, 3]`` stacks the
-    grid's positions, velocities and accelerations."""
-    h = eph_h
-    h2 = h * h
-    for i in range(3):
-        r0 = eph[0, kg, s, i]
-        r1 = eph[0, kg + 1, s, i]
-        v0 = eph[1, kg, s, i]
-        v1 = eph[1, kg + 1, s, i]
-        a0 = eph[2, kg, s, i]
-        a1 = eph[2, kg + 1, s, i]
-        rv[i] = w[0] * r0 + w[1] * h * v0 + w[2] * h2 * a0 + w[3] * r1 + w[4] * h * v1 + w[5] * h2 * a1
-        rv[3 + i] = (w[6] * r0 + w[9] * r1) / h + w[7] * v0 + w[10] * v1 + (w[8] * a0 + w[11] * a1) * h
-
-
+# ----------------------------------------------------------------------------- evaluation
+@_jit
 def _reference_sat(eph, eph_h, kg, w, c, sn, s, mode, target_ecef, rv, ref):
     """Nadir or target reference of satellite ``s`` into ``ref[0:9]`` (ECI direction, its angular
     velocity and that rate's derivative; see :mod:`tipcue.attitude.pointing`), given the Hermite
     weights at the instant and ``c, sn = cos(-theta), sin(-theta)`` of the Earth rotation angle."""
-    _hermite_state(eph, eph_h, kg, w, s, rv)
+    hermite_state(eph, eph_h, kg, w, s, rv)
     x = rv[0]
     y = rv[1]
     zz = rv[2]
-    r2 = x * x + y * y + zz * zz
-    r_mag = math.sqrt(r2)
-    radial = -_MU / (r2 * r_mag)
-    kj = _J2_K / (r2 * r2 * r_mag)
-    radial = radial + kj * (1.0 - 5.0 * zz * zz / r2)
-    ax = radial * x
-    ay = radial * y
-    az = radial * zz + 2.0 * kj * zz
+    ax, ay, az = gravity(x, y, zz, True)
     if mode == MODE_NADIR:
         p0, p1, p2 = -x, -y, -zz
         pd0, pd1, pd2 = -rv[3], -rv[4], -rv[5]
@@ -275,12 +127,13 @@ def _reference_sat(eph, eph_h, kg, w, c, sn, s, mode, target_ecef, rv, ref):
     ref[8] = e2 / q2 - 2.0 * pp * c2 / (q2 * q2)
 
 
-def _references_scalar(t, theta, eph, eph_h, modes, target_ecef, refs_out):
+@_jit
+def references(t, theta, eph, eph_h, modes, target_ecef, refs_out):
     """References ``[S, 9]`` of all satellites at ``t`` (zeros for ``HOLD``); for tests."""
     rv = np.empty(6)
     ref = np.empty(9)
     w = np.empty(12)
-    kg = _hermite_weights(eph_h, eph.shape[1], t, w)
+    kg = hermite_weights(eph_h, eph.shape[1], t, w)
     c = math.cos(-theta)
     sn = math.sin(-theta)
     for s in range(modes.shape[0]):
@@ -293,8 +146,11 @@ def _references_scalar(t, theta, eph, eph_h, modes, target_ecef, refs_out):
                 refs_out[s, j] = ref[j]
 
 
-def _evaluate_scalar(qpos, qvel, ctrl, t, theta, eph, eph_h, modes, target_ecef, hold_sigma_RN, z, z_new, out, params):
-    """Scalar-loop version of :func:`evaluate_numpy`, references included (compiled by numba)."""
+@_jit
+def evaluate(qpos, qvel, ctrl, t, theta, eph, eph_h, modes, target_ecef, hold_sigma_RN, z, z_new, out, params):
+    """One evaluation of every satellite's flight software at time ``t`` (Earth rotation angle
+    ``theta``); returns ``STATUS_OK`` or ``s + 1`` if satellite ``s``'s state is non-finite or its
+    body rate exceeds ``params[P_DIVERGE_RATE]``."""
     n_s = modes.shape[0]
     K1 = params[P_K1]
     K3 = params[P_K3]
@@ -319,7 +175,7 @@ def _evaluate_scalar(qpos, qvel, ctrl, t, theta, eph, eph_h, modes, target_ecef,
     s_theta = 0.0
     for s in range(n_s):
         if modes[s] != MODE_HOLD:  # the instant's interpolation weights and Earth angle, once
-            kg = _hermite_weights(eph_h, eph.shape[1], t, hw)
+            kg = hermite_weights(eph_h, eph.shape[1], t, hw)
             c_theta = math.cos(-theta)
             s_theta = math.sin(-theta)
             break
@@ -499,7 +355,9 @@ def _evaluate_scalar(qpos, qvel, ctrl, t, theta, eph, eph_h, modes, target_ecef,
     return STATUS_OK
 
 
-def _record_scalar(rec, k, qpos, qvel, out):
+@_jit
+def record(rec, k, qpos, qvel, out):
+    """Write one recorded row ``rec[k]`` (see the ``R_*`` columns)."""
     n_s = out.shape[0]
     for s in range(n_s):
         qw = qpos[7 * s]
@@ -523,7 +381,9 @@ def _record_scalar(rec, k, qpos, qvel, out):
         rec[k, s, R_ERR_NORM] = out[s, O_ERR_NORM]
 
 
-def _stop_met_scalar(out, stop_mask, stop_mode):
+@_jit
+def stop_met(out, stop_mask, stop_mode):
+    """Whether the satellites in ``stop_mask`` are settled: ``stop_mode`` 1 = any, 2 = all (0: never)."""
     if stop_mode == 0:
         return False
     count = 0
@@ -540,72 +400,60 @@ def _stop_met_scalar(out, stop_mask, stop_mode):
     return n_settled == count
 
 
-if HAVE_NUMBA:
-    _jit = numba.njit(cache=True, nogil=True, fastmath=False, error_model="numpy")
-    _hermite_weights = _jit(_hermite_weights)
-    _hermite_state = _jit(_hermite_state)
-    _reference_sat = _jit(_reference_sat)
-    references_numba = _jit(_references_scalar)
-    evaluate_numba = _jit(_evaluate_scalar)
-    record_numba = _jit(_record_scalar)
-    stop_met_numba = _jit(_stop_met_scalar)
+# ----------------------------------------------------------------------------- the stepping loop
+@intrinsic
+def _call_mj_step(typingctx, fn_addr, m_addr, d_addr):
+    """Call the C function at address ``fn_addr`` as ``void f(void*, void*)`` (MuJoCo's mj_step)."""
+    sig = types.void(types.intp, types.intp, types.intp)
 
-    @intrinsic
-    def _call_mj_step(typingctx, fn_addr, m_addr, d_addr):
-        """Call the C function at address ``fn_addr`` as ``void f(void*, void*)`` (MuJoCo's mj_step)."""
-        sig = types.void(types.intp, types.intp, types.intp)
+    def codegen(context, builder, signature, args):
+        voidptr = ir.IntType(8).as_pointer()
+        fnty = ir.FunctionType(ir.VoidType(), [voidptr, voidptr])
+        fptr = builder.inttoptr(args[0], fnty.as_pointer())
+        builder.call(fptr, [builder.inttoptr(args[1], voidptr), builder.inttoptr(args[2], voidptr)])
+        return context.get_dummy_value()
 
-        def codegen(context, builder, signature, args):
-            voidptr = ir.IntType(8).as_pointer()
-            fnty = ir.FunctionType(ir.VoidType(), [voidptr, voidptr])
-            fptr = builder.inttoptr(args[0], fnty.as_pointer())
-            builder.call(fptr, [builder.inttoptr(args[1], voidptr), builder.inttoptr(args[2], voidptr)])
-            return context.get_dummy_value()
+    return sig, codegen
 
-        return sig, codegen
+@_jit
+def step_n(fn_addr, m_addr, d_addr, n):
+    """``n`` physics steps through the C function at ``fn_addr`` (for the self-check)."""
+    for _ in range(n):
+        _call_mj_step(fn_addr, m_addr, d_addr)
 
-    @_jit
-    def step_n_numba(fn_addr, m_addr, d_addr, n):
-        """``n`` physics steps through the C function at ``fn_addr`` (for the self-check)."""
-        for _ in range(n):
+@_jit
+def advance_loop(
+    fn_addr, m_addr, d_addr, n_sub, qpos, qvel, ctrl, t0, k_start, tc, theta0, eph, eph_h,
+    n_steps, modes, target_ecef, hold_sigma_RN, z, z_new, out, params, stop_mask, stop_mode, rec,
+):  # fmt: skip
+    """Up to ``n_steps`` control steps from step ``k_start``; returns ``(steps_run, status)``.
+
+    Each step: evaluate at ``t_k = t0 + k tc``; record; stop if ``k == n_steps`` or the stop
+    condition holds at ``t_k``; else commit the integral and run ``n_sub`` physics steps with
+    ``ctrl`` held.
+    """
+    steps = 0
+    for k in range(n_steps + 1):
+        t = t0 + (k_start + k) * tc
+        theta = theta0 + _OMEGA_E * t
+        status = evaluate(
+            qpos, qvel, ctrl, t, theta, eph, eph_h, modes, target_ecef, hold_sigma_RN, z, z_new, out, params
+        )
+        if status != 0:
+            return steps, status
+        if rec.shape[0] > 0:
+            record(rec, k, qpos, qvel, out)
+        if k == n_steps:
+            break
+        if stop_met(out, stop_mask, stop_mode):
+            break
+        for s in range(z.shape[0]):
+            for i in range(3):
+                z[s, i] = z_new[s, i]
+        for _ in range(n_sub):
             _call_mj_step(fn_addr, m_addr, d_addr)
-
-    @_jit
-    def advance_loop_numba(
-        fn_addr, m_addr, d_addr, n_sub, qpos, qvel, ctrl, t0, k_start, tc, theta0, eph, eph_h,
-        n_steps, modes, target_ecef, hold_sigma_RN, z, z_new, out, params, stop_mask, stop_mode, rec,
-    ):  # fmt: skip
-        """Up to ``n_steps`` control steps from step ``k_start``; returns ``(steps_run, status)``.
-
-        Each step: evaluate at ``t_k = t0 + k tc``; record; stop if ``k == n_steps`` or the stop
-        condition holds at ``t_k``; else commit the integral and run ``n_sub`` physics steps with
-        ``ctrl`` held.
-        """
-        steps = 0
-        for k in range(n_steps + 1):
-            t = t0 + (k_start + k) * tc
-            theta = theta0 + _OMEGA_E * t
-            status = evaluate_numba(
-                qpos, qvel, ctrl, t, theta, eph, eph_h, modes, target_ecef, hold_sigma_RN, z, z_new, out, params
-            )
-            if status != 0:
-                return steps, status
-            if rec.shape[0] > 0:
-                record_numba(rec, k, qpos, qvel, out)
-            if k == n_steps:
-                break
-            if stop_met_numba(out, stop_mask, stop_mode):
-                break
-            for s in range(z.shape[0]):
-                for i in range(3):
-                    z[s, i] = z_new[s, i]
-            for _ in range(n_sub):
-                _call_mj_step(fn_addr, m_addr, d_addr)
-            steps += 1
-        return steps, 0
-
-else:  # pragma: no cover
-    references_numba = evaluate_numba = record_numba = stop_met_numba = advance_loop_numba = step_n_numba = None
+        steps += 1
+    return steps, 0
 
 
 # ----------------------------------------------------------------------------- MuJoCo's C mj_step
@@ -635,7 +483,7 @@ def mj_step_address():
         return _MJ_STEP_ADDRESS
     _MJ_STEP_CHECKED = True
     path = _find_libmujoco()
-    if path is None or not HAVE_NUMBA:
+    if path is None:
         return None
     try:
         lib = ctypes.CDLL(path)
@@ -647,7 +495,7 @@ def mj_step_address():
         m = mujoco.MjModel.from_xml_string(xml)
         d1, d2 = mujoco.MjData(m), mujoco.MjData(m)
         d1.qvel[:] = d2.qvel[:] = [0.3, -0.2, 0.1]
-        step_n_numba(address, m._address, d1._address, 3)
+        step_n(address, m._address, d1._address, 3)
         mujoco.mj_step(m, d2, nstep=3)
         if np.array_equal(d1.qpos, d2.qpos) and np.array_equal(d1.qvel, d2.qvel) and d1.time == d2.time:
             _LIBMUJOCO, _MJ_STEP_ADDRESS = lib, int(address)

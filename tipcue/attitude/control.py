@@ -1,4 +1,7 @@
-"""Flight-software attitude control laws, vectorized over satellites (numpy reference versions).
+"""Flight-software attitude control laws: their gains and their definition.
+
+The laws are implemented once, compiled, in :mod:`tipcue.attitude._kernels` (``evaluate``); the tests
+hold it against plain-Python references written from the publications below.
 
 The laws are Basilisk's ``mrpSteering`` (outer loop) and ``rateServoFullNonlinear`` (inner loop),
 from Schaub & Piggott, "Speed-constrained three-axes attitude control using kinematic steering",
@@ -34,11 +37,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
-import numpy as np
-
 from tipcue.checks import check_real
-
-from .mrp import cross
 
 
 def _positive(name: str, value, allow_zero: bool = False) -> float:
@@ -100,76 +99,6 @@ class ControllerGains:
         _positive("ControllerGains.integral_limit", self.integral_limit)
         if not isinstance(self.feedforward, bool):
             raise ValueError(f"ControllerGains.feedforward must be a bool, got {self.feedforward!r}")
-
-
-def mrp_steering(sigma_BR, gains: ControllerGains):
-    """Commanded rate ``omega_B*R`` [rad/s] and its body-frame derivative, arrays ``[..., 3]``."""
-    sigma = np.asarray(sigma_BR, dtype=float)
-    scale = math.pi / (2.0 * gains.omega_max_rad_s)
-    arg = scale * (gains.K1 * sigma + gains.K3 * sigma**3)
-    omega_ast = -np.arctan(arg) / scale
-    if not gains.feedforward:
-        return omega_ast, np.zeros_like(omega_ast)
-    s2 = np.sum(sigma * sigma, axis=-1, keepdims=True)
-    b_omega = (1.0 - s2) * omega_ast + 2.0 * cross(sigma, omega_ast)
-    b_omega += 2.0 * sigma * np.sum(sigma * omega_ast, axis=-1, keepdims=True)
-    sigma_dot = 0.25 * b_omega
-    omega_ast_p = -(gains.K1 + 3.0 * gains.K3 * sigma**2) / (1.0 + arg**2) * sigma_dot
-    return omega_ast, omega_ast_p
-
-
-def rate_servo(
-    omega_BN_B,
-    omega_BastR_B,
-    omegap_BastR_B,
-    omega_RN_B,
-    domega_RN_B,
-    wheel_speed_rad_s,
-    z,
-    dt_s: float,
-    inertia_B_kg_m2,
-    wheel_spin_inertia_kg_m2: float,
-    gains: ControllerGains,
-):
-    """Basilisk's ``rateServoFullNonlinear``: required torque ``L_r`` [N m] and the new integral.
-
-    Parameters are arrays ``[..., 3]`` in body components (``domega_RN_B`` is the inertial
-    derivative of ``omega_RN`` expressed in B); ``inertia_B_kg_m2`` is the diagonal of the flight
-    software's inertia; ``z`` is the integrated rate error before this update.
-
-    Returns ``(L_r, z_new)``; the wheel motor torques before limits are ``u_s = L_r``.
-    """
-    omega = np.asarray(omega_BN_B, dtype=float)
-    inertia = np.asarray(inertia_B_kg_m2, dtype=float)
-    omega_ast_n = np.asarray(omega_BastR_B) + np.asarray(omega_RN_B)
-    d_omega = omega - omega_ast_n
-    if gains.Ki > 0.0:
-        z_new = np.asarray(z, dtype=float) + dt_s * d_omega
-        z_new = np.clip(z_new, -gains.integral_limit, gains.integral_limit)
-    else:
-        z_new = np.zeros_like(d_omega)
-    lr = gains.P * d_omega + gains.Ki * z_new
-    h_total = inertia * omega + wheel_spin_inertia_kg_m2 * (omega + np.asarray(wheel_speed_rad_s))
-    lr = lr - cross(omega_ast_n, h_total)
-    lr = lr - inertia * (np.asarray(omegap_BastR_B) + np.asarray(domega_RN_B) - cross(omega, omega_RN_B))
-    return lr, z_new
-
-
-def wheel_motor_torque(
-    lr_B,
-    wheel_speed_rad_s,
-    dt_s: float,
-    wheel_spin_inertia_kg_m2: float,
-    max_torque_N_m: float,
-    max_speed_rad_s: float,
-):
-    """Motor torques ``u_s`` [N m] from ``L_r``: torque limit, then the predictive speed limit."""
-    u = np.clip(np.asarray(lr_B, dtype=float), -max_torque_N_m, max_torque_N_m)
-    omega_w = np.asarray(wheel_speed_rad_s, dtype=float)
-    k = wheel_spin_inertia_kg_m2 / dt_s
-    hi = np.clip(k * (max_speed_rad_s - omega_w), -max_torque_N_m, max_torque_N_m)
-    lo = np.clip(k * (-max_speed_rad_s - omega_w), -max_torque_N_m, max_torque_N_m)
-    return np.minimum(np.maximum(u, lo), hi)
 
 
 def rate_loop_gain(P: float, control_period_s: float, inertia_min_kg_m2: float) -> float:

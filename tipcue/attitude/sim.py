@@ -19,7 +19,7 @@ Orbit
 -----
 Nadir and target pointing need each satellite's orbit: a :class:`tipcue.orbit.Ephemeris` whose
 time 0 is the simulation's time 0, and the Earth rotation angle at time 0 (``theta0_rad``), so that
-``theta(t) = theta0_rad + OMEGA_EARTH_RAD_S * t``. With the numba back-end the references are
+``theta(t) = theta0_rad + OMEGA_EARTH_RAD_S * t``. The references are
 computed inside the compiled stepping loop from the ephemeris grid, so a call to :meth:`advance`
 does no per-step numpy work.
 """
@@ -40,7 +40,7 @@ from . import _kernels as K
 from .control import ControllerGains, rate_loop_gain
 from .model import SatelliteParameters, build_model, satellite_parameters
 from .mrp import mrp_to_quat, principal_angle_rad, quat_to_dcm_NB, quat_to_mrp
-from .pointing import N_REF, PointingMode, reference_chunk
+from .pointing import PointingMode
 
 RPM_TO_RAD_S = 2.0 * math.pi / 60.0
 
@@ -56,9 +56,10 @@ _MJ_STATE = mujoco.mjtState.mjSTATE_INTEGRATION
 #: Attributes bound to one process's MjModel / MjData: rebuilt on unpickling, never pickled.
 _MUJOCO_BOUND = ("model", "data", "_m_address", "_d_address", "_mj_step_address", "_qpos", "_qvel", "_ctrl")
 
-BACKENDS = ("auto", "numba", "numba-pyloop", "numpy")
-#: The numpy back-end computes references for this many upcoming steps at a time.
-NUMPY_REFERENCE_BLOCK_STEPS = 512
+#: How the compiled flight software is stepped: ``"numba"`` (the compiled loop calls MuJoCo's C
+#: ``mj_step``), ``"numba-pyloop"`` (a Python loop over ``mujoco.mj_step``), ``"auto"`` (the first
+#: where MuJoCo's C library is found, else the second). Same trajectories bit for bit.
+BACKENDS = ("auto", "numba", "numba-pyloop")
 
 
 class AttitudeDivergenceError(RuntimeError):
@@ -101,10 +102,9 @@ class AttitudeConfig:
         Diagonal inertia the flight software uses [kg m^2]; ``None``: the bus (hub) inertia of the
         MJCF, wheels excluded, as BSK-RL's ``ISCPntB_B``.
     backend : str
-        ``"auto"`` (``"numba"`` if numba is installed, else ``"numpy"``), ``"numba"`` (compiled flight
-        software and stepping loop), ``"numba-pyloop"`` (compiled flight software, Python loop over
-        ``mujoco.mj_step``) or ``"numpy"`` (vectorized numpy, no numba needed). All give the same
-        trajectories (the two numba ones bit for bit, numpy to rounding).
+        How the one (compiled) flight software is stepped (:data:`BACKENDS`): ``"auto"`` (default),
+        ``"numba"`` (compiled loop calling MuJoCo's C ``mj_step``) or ``"numba-pyloop"`` (Python loop
+        over ``mujoco.mj_step``); the trajectories are the same bit for bit.
     """
 
     control_period_s: float = 1.0
@@ -144,9 +144,11 @@ class AttitudeConfig:
             for v in values:
                 _finite_real("AttitudeConfig.fsw_inertia_B_kg_m2 entries", v, 0.0, 1e6, "kg m^2", low_open=True)
         if self.backend not in BACKENDS:
-            raise ValueError(f"AttitudeConfig.backend must be one of {BACKENDS}, got {self.backend!r}")
-        if self.backend in ("numba", "numba-pyloop") and not K.HAVE_NUMBA:
-            raise ValueError(f"AttitudeConfig.backend={self.backend!r} needs the numba package; use 'numpy'")
+            removed = " (the numpy back-end was removed: the compiled flight software is the one implementation)"
+            raise ValueError(
+                f"AttitudeConfig.backend must be one of {BACKENDS}, got {self.backend!r}"
+                + (removed if self.backend == "numpy" else "")
+            )
 
     @property
     def physics_steps_per_control(self) -> int:
@@ -157,14 +159,18 @@ class AttitudeConfig:
         return self.wheel_max_speed_rpm * RPM_TO_RAD_S
 
     def resolved_backend(self) -> str:
-        """The back-end actually used (``"auto"`` resolved; ``"numba"`` falls back to
-        ``"numba-pyloop"`` where MuJoCo's C library cannot be called directly)."""
-        backend = self.backend
-        if backend == "auto":
-            backend = "numba" if K.HAVE_NUMBA else "numpy"
-        if backend == "numba" and K.mj_step_address() is None:
-            backend = "numba-pyloop"
-        return backend
+        """The back-end actually used: ``"auto"`` resolved (``"numba"`` where MuJoCo's C library can be
+        called directly, else ``"numba-pyloop"``); ``"numba"`` without that library is an error."""
+        if self.backend == "numba-pyloop":
+            return self.backend
+        if K.mj_step_address() is None:
+            if self.backend == "numba":
+                raise RuntimeError(
+                    "AttitudeConfig.backend='numba' needs MuJoCo's C mj_step from the mujoco package's "
+                    "shared library, which was not found or failed its self-check; use 'auto' or 'numba-pyloop'"
+                )
+            return "numba-pyloop"
+        return "numba"
 
     def check_stability(self, fsw_inertia_B_kg_m2) -> None:
         """Raise ``ValueError`` if the discrete rate loop is unstable: ``P Tc / I_min >= 2``."""
@@ -344,7 +350,7 @@ class AttitudeSim:
     def _stack_ephemeris(self) -> None:
         ephemeris = self.ephemeris
         if ephemeris is not None:  # the grid stacked [3, K, S, 3] for the compiled interpolation
-            self._eph = np.stack([ephemeris.r_eci_m, ephemeris.v_eci_m_s, ephemeris.a_eci_m_s2]).astype(float)
+            self._eph = ephemeris.grid
             self._eph_step_s = float(ephemeris.step_s)
         else:  # never read: every satellite stays in HOLD
             self._eph = np.zeros((3, 2, self.n_satellites, 3))
@@ -606,7 +612,7 @@ class AttitudeSim:
         self._check_horizon(n)
         nsub = self.config.physics_steps_per_control
         if self.backend == "numba":
-            steps, status = K.advance_loop_numba(
+            steps, status = K.advance_loop(
                 self._mj_step_address, self._m_address, self._d_address, nsub, self._qpos, self._qvel, self._ctrl,
                 self._t0, self._k, self.config.control_period_s, self.theta0_rad, self._eph, self._eph_step_s,
                 n, self._modes, self._target_ecef, self._hold_sigma, self._z, self._z_new, self._out,
@@ -628,51 +634,23 @@ class AttitudeSim:
         return int(steps)
 
     def _python_loop(self, n, nsub, stop_mask, stop_mode, rec):
-        """The stepping loop in Python (back-ends ``numba-pyloop`` and ``numpy``)."""
+        """The stepping loop of :func:`_kernels.advance_loop` in Python around ``mujoco.mj_step``
+        (back-end ``numba-pyloop``), the same compiled evaluation at each instant."""
         qpos, qvel, ctrl = self._qpos, self._qvel, self._ctrl
         modes, target, hold = self._modes, self._target_ecef, self._hold_sigma
         z, z_new, out, params = self._z, self._z_new, self._out, self._params
+        eph, eph_h = self._eph, self._eph_step_s
         tc = self.config.control_period_s
-        if self.backend == "numpy":
-            gains = self.config.gains
-            any_two_axis = bool(np.any(modes != PointingMode.HOLD))
-            block = {"k0": 0, "refs": np.zeros((1, self.n_satellites, N_REF))}
-
-            def evaluate(k, t):
-                # references in blocks of upcoming steps, vectorized over time
-                if not any_two_axis:
-                    return K.evaluate_numpy(
-                        qpos, qvel, ctrl, block["refs"][0], modes, hold, z, z_new, out, params, gains
-                    )
-                row = k - block["k0"]
-                if k == 0 or row >= block["refs"].shape[0]:
-                    length = min(n + 1 - k, NUMPY_REFERENCE_BLOCK_STEPS)
-                    times = self._t0 + (self._k + k + np.arange(length)) * tc
-                    r, v = self.ephemeris.at_time_major(np.minimum(times, self.ephemeris.duration_s))
-                    theta = self.theta0_rad + OMEGA_EARTH_RAD_S * times
-                    block["k0"], block["refs"], row = k, reference_chunk(r, v, theta, modes, target), 0
-                return K.evaluate_numpy(qpos, qvel, ctrl, block["refs"][row], modes, hold, z, z_new, out, params, gains)
-
-            record, stop = K.record_numpy, K.stop_met
-        else:
-            eph, eph_h = self._eph, self._eph_step_s
-
-            def evaluate(k, t):
-                theta = self.theta0_rad + OMEGA_EARTH_RAD_S * t
-                return K.evaluate_numba(
-                    qpos, qvel, ctrl, t, theta, eph, eph_h, modes, target, hold, z, z_new, out, params
-                )
-
-            record, stop = K.record_numba, K.stop_met_numba
         steps = 0
         for k in range(n + 1):
             t = self._t0 + (self._k + k) * tc
-            status = evaluate(k, t)
+            theta = self.theta0_rad + OMEGA_EARTH_RAD_S * t
+            status = K.evaluate(qpos, qvel, ctrl, t, theta, eph, eph_h, modes, target, hold, z, z_new, out, params)
             if status != 0:
                 return steps, status
             if rec.shape[0] > 0:
-                record(rec, k, qpos, qvel, out)
-            if k == n or stop(out, stop_mask, stop_mode):
+                K.record(rec, k, qpos, qvel, out)
+            if k == n or K.stop_met(out, stop_mask, stop_mode):
                 break
             z[:] = z_new
             mujoco.mj_step(self.model, self.data, nstep=nsub)

@@ -303,41 +303,25 @@ def _check_inputs(ephemeris, theta0_rad, target_u_ecef, t_start_s, t_end_s, appe
 # ----------------------------------------------------------------------------- exact geometry
 @dataclasses.dataclass(frozen=True, eq=False)
 class _Trajectories:
-    """The ephemeris' interpolant as one quintic per (grid interval, satellite), in monomial form.
+    """The satellites' states from the ephemeris' interpolant, per (time, satellite) pair.
 
-    ``r_eci(t) = sum_m coeffs[m, :, k * S + s] x^m`` with ``k`` the grid interval and ``x = t / h - k``:
-    the same polynomial as :meth:`Ephemeris.at_time_major` (to rounding), evaluated per (time,
-    satellite) pair with one gather. Arrays here are component-major (``[3, N]``: numpy is several
-    times faster on long rows than on rows of 3). Geometry is done in the ECI components of the
-    instant: the target is rotated into ECI (one vector instead of two) and the velocity is the
-    Earth-relative one, ``v_eci - omega_E x r_eci``; dot products are the same in either frame.
+    Arrays here are component-major (``[3, N]``: numpy is several times faster on long rows than on
+    rows of 3). Geometry is done in the ECI components of the instant: the target is rotated into ECI
+    (one vector instead of two) and the velocity is the Earth-relative one, ``v_eci - omega_E x r_eci``;
+    dot products are the same in either frame.
     """
 
-    step_s: float
-    n_sat: int
-    n_intervals: int
+    ephemeris: Ephemeris
     theta0_rad: float
-    coeffs: np.ndarray  # [6, 3, (K - 1) * S]
 
     @classmethod
     def from_ephemeris(cls, ephemeris: Ephemeris, theta0_rad: float) -> "_Trajectories":
-        r = ephemeris.r_eci_m
-        return cls(step_s=ephemeris.step_s, n_sat=r.shape[1], n_intervals=r.shape[0] - 1, theta0_rad=theta0_rad,
-                   coeffs=ephemeris.interval_polynomials())
+        return cls(ephemeris=ephemeris, theta0_rad=theta0_rad)
 
     def at(self, t_s, sat, u_ecef):
         """ECI position [3, N], Earth-relative velocity [3, N] and the target unit vectors rotated into
         ECI [3, N], for satellite ``sat[i]`` and target ``u_ecef[:, i]`` ([3, N]) at time ``t_s[i]``."""
-        k = np.minimum((t_s // self.step_s).astype(np.intp), self.n_intervals - 1)
-        x = t_s / self.step_s - k
-        c = np.take(self.coeffs, k * self.n_sat + sat, axis=2)  # [6, 3, N]
-        r = c[5] * x + c[4]
-        dr = (5.0 * x) * c[5] + 4.0 * c[4]
-        for m in (3, 2, 1):
-            r = r * x + c[m]
-            dr = dr * x + m * c[m]
-        r = r * x + c[0]
-        v = dr / self.step_s
+        r, v = self.ephemeris.states_at(t_s, sat)
         v[0] += OMEGA_EARTH_RAD_S * r[1]  # minus omega_E x r
         v[1] -= OMEGA_EARTH_RAD_S * r[0]
         theta = self.theta0_rad + OMEGA_EARTH_RAD_S * t_s

@@ -8,19 +8,18 @@ stepped at the grid's fixed 30 s in a numba loop costs a few milliseconds. The a
 rtol 1e-11 takes steps of ~160 s on an 800 km orbit, so 30 s steps of the same 8th-order method are
 far inside its accuracy; the tests hold the two to < 0.1 mm over 15 orbits.
 
-The right-hand side is :func:`tipcue.orbit.propagator.acceleration_eci`'s point mass + J2 +
-exponential-atmosphere drag, written out per satellite in the same operation order.
+The right-hand side is point mass + J2 + exponential-atmosphere drag
+(:func:`tipcue.orbit._compiled.accelerations`, the orbit layer's one implementation of the forces).
 """
 
 from __future__ import annotations
 
-import math
 
 import numba
 import numpy as np
 from scipy.integrate._ivp import dop853_coefficients as _dop853
 
-from .constants import J2_EARTH, MU_EARTH_M3_S2, OMEGA_EARTH_RAD_S, R_EARTH_M
+from ._compiled import accelerations
 
 #: Stages of the 8th-order solution, their nodes, coupling matrix and weights.
 N_STAGES = _dop853.N_STAGES
@@ -28,39 +27,6 @@ RK8_C = np.ascontiguousarray(_dop853.C[:N_STAGES], dtype=float)
 RK8_A = np.ascontiguousarray(_dop853.A[:N_STAGES, :N_STAGES], dtype=float)
 RK8_B = np.ascontiguousarray(_dop853.B, dtype=float)
 
-_MU = MU_EARTH_M3_S2
-_J2_K = -1.5 * J2_EARTH * MU_EARTH_M3_S2 * R_EARTH_M**2
-_OMEGA_E = OMEGA_EARTH_RAD_S
-_R_E = R_EARTH_M
-
-
-@numba.njit(cache=True, nogil=True, error_model="numpy")
-def _acceleration(y, out, j2, drag, rho0, h0, scale_height, k_ballistic):
-    """Accelerations of states ``y [S, 6]`` into ``out [S, 3]`` (``k_ballistic = cd area / mass``)."""
-    for s in range(y.shape[0]):
-        x, yy, z = y[s, 0], y[s, 1], y[s, 2]
-        r2 = x * x + yy * yy + z * z
-        r_mag = math.sqrt(r2)
-        radial = -_MU / (r2 * r_mag)
-        if j2:
-            k = _J2_K / (r2 * r2 * r_mag)
-            radial = radial + k * (1.0 - 5.0 * z * z / r2)
-            ax, ay, az = radial * x, radial * yy, radial * z + 2.0 * k * z
-        else:
-            ax, ay, az = radial * x, radial * yy, radial * z
-        if drag:
-            vx = y[s, 3] + _OMEGA_E * yy
-            vy = y[s, 4] - _OMEGA_E * x
-            vz = y[s, 5]
-            speed = math.sqrt(vx * vx + vy * vy + vz * vz)
-            rho = rho0 * math.exp(-(r_mag - _R_E - h0) / scale_height)
-            kd = -0.5 * rho * k_ballistic * speed
-            ax += kd * vx
-            ay += kd * vy
-            az += kd * vz
-        out[s, 0] = ax
-        out[s, 1] = ay
-        out[s, 2] = az
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
@@ -72,7 +38,7 @@ def _rk8_grid(y0, h, n_steps, a_mat, b_vec, c_vec, j2, drag, rho0, h0, scale_hei
     ys = np.empty((n_s, 6))
     acc = np.empty((n_s, 3))
     for step in range(n_steps + 1):
-        _acceleration(y, acc, j2, drag, rho0, h0, scale_height, k_ballistic)
+        accelerations(y, acc, j2, drag, rho0, h0, scale_height, k_ballistic)
         for s in range(n_s):
             for i in range(3):
                 r[step, s, i] = y[s, i]
@@ -91,7 +57,7 @@ def _rk8_grid(y0, h, n_steps, a_mat, b_vec, c_vec, j2, drag, rho0, h0, scale_hei
                     for j in range(st):
                         dy += a_mat[st, j] * k[j, s, i]
                     ys[s, i] = y[s, i] + h * dy
-            _acceleration(ys, acc, j2, drag, rho0, h0, scale_height, k_ballistic)
+            accelerations(ys, acc, j2, drag, rho0, h0, scale_height, k_ballistic)
             for s in range(n_s):
                 for i in range(3):
                     k[st, s, i] = ys[s, 3 + i]
@@ -104,17 +70,14 @@ def _rk8_grid(y0, h, n_steps, a_mat, b_vec, c_vec, j2, drag, rho0, h0, scale_hei
                 y[s, i] += h * dy
 
 
-def rk8_grid(r0_eci_m: np.ndarray, v0_eci_m_s: np.ndarray, step_s: float, n_steps: int, j2: bool, drag):
+def rk8_grid(r0_eci_m: np.ndarray, v0_eci_m_s: np.ndarray, step_s: float, n_steps: int, j2: bool, drag_params: tuple):
     """States and accelerations at ``t = 0, step_s, ..., n_steps * step_s``: arrays ``[K, S, 3]``
-    (K = n_steps + 1) of r [m], v [m/s], a [m/s^2]. ``drag``: a ``DragModel`` or None."""
+    (K = n_steps + 1) of r [m], v [m/s], a [m/s^2]. ``drag_params``: the drag switch and constants
+    of :func:`tipcue.orbit._compiled.accelerations`."""
     y0 = np.ascontiguousarray(np.concatenate([r0_eci_m, v0_eci_m_s], axis=1), dtype=float)
     n_s = y0.shape[0]
     r = np.empty((n_steps + 1, n_s, 3))
     v = np.empty_like(r)
     a = np.empty_like(r)
-    if drag is not None:
-        params = (True, drag.rho0_kg_m3, drag.h0_m, drag.scale_height_m, drag.cd * drag.area_m2 / drag.mass_kg)
-    else:
-        params = (False, 0.0, 0.0, 1.0, 0.0)
-    _rk8_grid(y0, float(step_s), int(n_steps), RK8_A, RK8_B, RK8_C, bool(j2), *params, r, v, a)
+    _rk8_grid(y0, float(step_s), int(n_steps), RK8_A, RK8_B, RK8_C, bool(j2), *drag_params, r, v, a)
     return r, v, a

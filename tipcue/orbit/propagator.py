@@ -10,12 +10,14 @@ polynomial, whose error at the default 30 s grid is below a millimetre (see test
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from .constants import J2_EARTH, MU_EARTH_M3_S2, OMEGA_EARTH_RAD_S, R_EARTH_M
+from . import _compiled
+from .constants import R_EARTH_M
 
 #: Integrator tolerances. rtol 1e-11: two-body energy to ~1e-11 relative and position to < 1 mm
 #: (against rtol 1e-13) over 15 orbits of a 800 km orbit, at 0.5 s of CPU for 36 satellites.
@@ -60,30 +62,27 @@ class DragModel:
         return self.rho0_kg_m3 * np.exp(-(r_m - R_EARTH_M - self.h0_m) / self.scale_height_m)
 
 
+def _drag_params(drag: DragModel | None) -> tuple:
+    """The drag switch and constants of :func:`tipcue.orbit._compiled.accelerations`."""
+    if drag is None:
+        return (False, 0.0, 0.0, 1.0, 0.0)
+    return (True, drag.rho0_kg_m3, drag.h0_m, drag.scale_height_m, drag.cd * drag.area_m2 / drag.mass_kg)
+
+
 def acceleration_eci(r_eci_m, v_eci_m_s, j2: bool = True, drag: DragModel | None = None) -> np.ndarray:
-    """Acceleration [m/s^2] of states ``[..., 3]``: point mass, J2 and (if given) drag."""
+    """Acceleration [m/s^2] of states ``[..., 3]``: point mass, J2 and (if given) drag.
+
+    The forces are :mod:`tipcue.orbit._compiled`'s (the orbit layer's one implementation), applied
+    to every state.
+    """
     r = np.asarray(r_eci_m, dtype=float)
-    x, y, z = r[..., 0], r[..., 1], r[..., 2]
-    r2 = x * x + y * y + z * z
-    r_mag = np.sqrt(r2)
-    radial = -MU_EARTH_M3_S2 / (r2 * r_mag)
-    if j2:
-        # a_J2 = k [x (1 - f), y (1 - f), z (3 - f)] = k (1 - f) r + 2 k z e_z, f = 5 z^2 / r^2.
-        k = (-1.5 * J2_EARTH * MU_EARTH_M3_S2 * R_EARTH_M**2) / (r2 * r2 * r_mag)
-        radial = radial + k * (1.0 - 5.0 * z * z / r2)
-        acc = radial[..., None] * r
-        acc[..., 2] += 2.0 * k * z
-    else:
-        acc = radial[..., None] * r
-    if drag is not None:
-        v = np.asarray(v_eci_m_s, dtype=float)
-        v_rel = v.copy()
-        v_rel[..., 0] += OMEGA_EARTH_RAD_S * y
-        v_rel[..., 1] -= OMEGA_EARTH_RAD_S * x
-        speed = np.linalg.norm(v_rel, axis=-1)
-        k_drag = -0.5 * drag.density_kg_m3(r_mag) * drag.cd * drag.area_m2 / drag.mass_kg * speed
-        acc += k_drag[..., None] * v_rel
-    return acc
+    v = np.asarray(v_eci_m_s, dtype=float) if drag is not None else np.zeros_like(r)
+    if r.shape[-1:] != (3,) or v.shape != r.shape:
+        raise ValueError(f"r_eci_m and v_eci_m_s must be arrays [..., 3] of one shape, got {r.shape} and {v.shape}")
+    y = np.ascontiguousarray(np.concatenate([r, v], axis=-1).reshape(-1, 6))
+    out = np.empty((y.shape[0], 3))
+    _compiled.accelerations(y, out, bool(j2), *_drag_params(drag))
+    return out.reshape(r.shape)
 
 
 def _check_states(r0_eci_m, v0_eci_m_s):
@@ -163,28 +162,6 @@ def propagate(
     return np.moveaxis(y[:, :3], 1, 2), np.moveaxis(y[:, 3:], 1, 2)
 
 
-#: The quintic Hermite interpolant in monomial form: row i is the basis function weighting
-#: (r0, h v0, h^2 a0, r1, h v1, h^2 a1)[i], column m its coefficient of s^m, s in [0, 1] across an
-#: interval of length h. The one definition of the ephemeris' interpolant.
-HERMITE5_MONOMIAL = np.array([
-    [1.0, 0.0, 0.0, -10.0, 15.0, -6.0],
-    [0.0, 1.0, 0.0, -6.0, 8.0, -3.0],
-    [0.0, 0.0, 0.5, -1.5, 1.5, -0.5],
-    [0.0, 0.0, 0.0, 10.0, -15.0, 6.0],
-    [0.0, 0.0, 0.0, -4.0, 7.0, -3.0],
-    [0.0, 0.0, 0.0, 0.5, -1.0, 0.5],
-])
-_POWERS = np.arange(6)
-_HERMITE5_ROWS = HERMITE5_MONOMIAL.tolist()  # Python floats for the scalar path
-
-
-def _hermite5_weights(s: np.ndarray):
-    """Basis weights [T, 6] of the interpolant and of its s-derivative at ``s`` [T] in [0, 1]."""
-    p = s[:, None] ** _POWERS
-    dp = _POWERS * (s[:, None] ** np.maximum(_POWERS - 1, 0))
-    return p @ HERMITE5_MONOMIAL.T, dp @ HERMITE5_MONOMIAL.T
-
-
 @dataclasses.dataclass(frozen=True, eq=False)
 class Ephemeris:
     """A precomputed ephemeris of S satellites on a uniform time grid, interpolable at any time.
@@ -232,7 +209,7 @@ class Ephemeris:
         if method == "rk8":
             from ._fixed_step import rk8_grid
 
-            r, v, a = rk8_grid(r0, v0, step_s, n_steps, j2, drag)
+            r, v, a = rk8_grid(r0, v0, step_s, n_steps, j2, _drag_params(drag))
             if not (np.all(np.isfinite(r)) and np.all(np.linalg.norm(r, axis=-1) > R_EARTH_M)):
                 raise RuntimeError("orbit propagation failed: a state left the valid region (non-finite or below the surface)")
         else:
@@ -252,18 +229,17 @@ class Ephemeris:
     def t_grid_s(self) -> np.ndarray:
         return np.arange(self.r_eci_m.shape[0]) * self.step_s
 
-    def interval_polynomials(self) -> np.ndarray:
-        """Monomial coefficients [6, 3, (K - 1) * S] of every satellite's position on every grid interval.
+    @functools.cached_property
+    def grid(self) -> np.ndarray:
+        """The grid's positions, velocities and accelerations stacked ``[3, K, S, 3]`` (read-only): the
+        layout of the compiled interpolant (:mod:`tipcue.orbit._compiled`)."""
+        grid = np.ascontiguousarray(np.stack([self.r_eci_m, self.v_eci_m_s, self.a_eci_m_s2]), dtype=float)
+        grid.flags.writeable = False
+        return grid
 
-        ``r_eci(t) = sum_m c[m, :, k * S + s] x^m`` with ``k`` the interval and ``x = t / step_s - k``:
-        the interpolant of :meth:`at_time_major`, in a form that evaluates one (time, satellite) pair
-        per column with a single gather (used by the access-window search).
-        """
-        h = self.step_s
-        r, v, a = self.r_eci_m, self.v_eci_m_s, self.a_eci_m_s2
-        basis = np.stack([r[:-1], h * v[:-1], h * h * a[:-1], r[1:], h * v[1:], h * h * a[1:]])  # [6, K-1, S, 3]
-        coeffs = np.einsum("im,iksc->mcks", HERMITE5_MONOMIAL, basis).reshape(6, 3, -1)
-        return np.ascontiguousarray(coeffs)
+    def _check_in_range(self, t: np.ndarray) -> None:
+        if t.size and not (0.0 <= t.min() and t.max() <= self.duration_s):  # also False for NaN
+            raise ValueError(f"ephemeris times must lie in [0, {self.duration_s}] s")
 
     def at(self, t_s):
         """ECI position [m] and velocity [m/s] at time(s) ``t_s`` in [0, duration_s].
@@ -272,45 +248,34 @@ class Ephemeris:
         :func:`propagate`); use :meth:`at_time_major` for [T, S, 3].
         """
         if np.ndim(t_s) == 0:
-            return self._at_scalar(float(t_s))
+            r, v = self.at_time_major(np.array([float(t_s)]))
+            return r[0], v[0]
         r, v = self.at_time_major(t_s)
         return np.swapaxes(r, 0, 1), np.swapaxes(v, 0, 1)
 
-    def _at_scalar(self, t: float):
-        """:meth:`at_time_major` at one time, with Python-float weights (the per-step path)."""
-        if not 0.0 <= t <= self.duration_s:
-            raise ValueError(f"ephemeris times must lie in [0, {self.duration_s}] s")
-        h = self.step_s
-        k = min(int(t // h), self.r_eci_m.shape[0] - 2)
-        x = (t - k * h) / h
-        p = (1.0, x, x * x, x**3, x**4, x**5)
-        dp = (0.0, 1.0, 2.0 * x, 3.0 * x * x, 4.0 * x**3, 5.0 * x**4)
-        w = [sum(c * q for c, q in zip(row, p)) for row in _HERMITE5_ROWS]
-        dw = [sum(c * q for c, q in zip(row, dp)) for row in _HERMITE5_ROWS]
-        r0, r1 = self.r_eci_m[k], self.r_eci_m[k + 1]
-        v0, v1 = self.v_eci_m_s[k], self.v_eci_m_s[k + 1]
-        a0, a1 = self.a_eci_m_s2[k], self.a_eci_m_s2[k + 1]
-        h2 = h * h
-        r = w[0] * r0 + (w[1] * h) * v0 + (w[2] * h2) * a0 + w[3] * r1 + (w[4] * h) * v1 + (w[5] * h2) * a1
-        v = (dw[0] / h) * r0 + (dw[3] / h) * r1 + dw[1] * v0 + dw[4] * v1 + (dw[2] * h) * a0 + (dw[5] * h) * a1
-        return r, v
-
     def at_time_major(self, t_s):
-        """Like :meth:`at` for a 1-D array of times, returning arrays [T, S, 3]."""
+        """Like :meth:`at` for a 1-D array of times, returning arrays [T, S, 3]: the quintic Hermite
+        interpolant of the grid (:mod:`tipcue.orbit._compiled`)."""
         t = np.asarray(t_s, dtype=float)
         if t.ndim != 1:
             raise ValueError(f"t_s must be a scalar or a 1-D array, got shape {t.shape}")
-        if t.size and not (0.0 <= t.min() and t.max() <= self.duration_s):  # also False for NaN
-            raise ValueError(f"ephemeris times must lie in [0, {self.duration_s}] s")
-        h = self.step_s
-        k = np.minimum((t // h).astype(np.intp), self.r_eci_m.shape[0] - 2)
-        w, dw = _hermite5_weights((t - k * h) / h)
-        w = w[:, :, None, None]
-        dw = dw[:, :, None, None]
-        r0, r1 = self.r_eci_m[k], self.r_eci_m[k + 1]
-        v0, v1 = self.v_eci_m_s[k], self.v_eci_m_s[k + 1]
-        a0, a1 = self.a_eci_m_s2[k], self.a_eci_m_s2[k + 1]
-        h2 = h * h
-        r = w[:, 0] * r0 + w[:, 1] * (h * v0) + w[:, 2] * (h2 * a0) + w[:, 3] * r1 + w[:, 4] * (h * v1) + w[:, 5] * (h2 * a1)
-        v = (dw[:, 0] * r0 + dw[:, 3] * r1) / h + dw[:, 1] * v0 + dw[:, 4] * v1 + (dw[:, 2] * a0 + dw[:, 5] * a1) * h
+        self._check_in_range(t)
+        r = np.empty((t.size, self.n_satellites, 3))
+        v = np.empty_like(r)
+        _compiled.states_at_times(self.grid, self.step_s, np.ascontiguousarray(t), r, v)
+        return r, v
+
+    def states_at(self, t_s, satellite):
+        """Satellite ``satellite[i]``'s position [m] and velocity [m/s] at time ``t_s[i]``, for N
+        (time, satellite) pairs: arrays component-major ``[3, N]`` (the access-window search's layout)."""
+        t = np.ascontiguousarray(t_s, dtype=float)
+        sat = np.ascontiguousarray(satellite, dtype=np.int64)
+        if t.ndim != 1 or sat.shape != t.shape:
+            raise ValueError(f"t_s and satellite must be 1-D arrays of one length, got {t.shape} and {sat.shape}")
+        self._check_in_range(t)
+        if sat.size and not (0 <= sat.min() and sat.max() < self.n_satellites):
+            raise ValueError(f"satellite indices must be in [0, {self.n_satellites - 1}]")
+        r = np.empty((3, t.size))
+        v = np.empty_like(r)
+        _compiled.states_at_pairs(self.grid, self.step_s, t, sat, r, v)
         return r, v
