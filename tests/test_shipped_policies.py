@@ -4,10 +4,6 @@ mismatched env; every shipped policy loads from an installed wheel and plays an 
 from __future__ import annotations
 
 import json
-import os
-import subprocess
-import sys
-import zipfile
 from pathlib import Path
 
 import numpy as np

@@ -25,14 +25,9 @@ from .mrp import (
     quat_to_mrp,
 )
 from .pointing import PointingMode
-from .sim import (
-    RPM_TO_RAD_S,
-    AttitudeConfig,
-    AttitudeDivergenceError,
-    AttitudeSim,
-    Trajectory,
-    random_initial_state,
-)
+from .config import RPM_TO_RAD_S, AttitudeConfig, FlightSoftwareParameters
+from .sim import AttitudeDivergenceError, AttitudeSim, random_initial_state
+from .trajectory import Trajectory
 from .profiles import ATTITUDE_FIELDS, ATTITUDE_PROFILES, DEFAULT_PROFILE, attitude_config
 from .slew import SlewResult, slew
 
@@ -53,6 +48,7 @@ __all__ = [
     "PointingMode",
     "RPM_TO_RAD_S",
     "AttitudeConfig",
+    "FlightSoftwareParameters",
     "AttitudeDivergenceError",
     "AttitudeSim",
     "Trajectory",

@@ -13,7 +13,7 @@ published laws (``tests/test_attitude.py``).
 Other arrays (S satellites): ``modes [S]`` (int64), ``target_ecef [S, 3]``, ``hold_sigma_RN [S, 3]``,
 ``z`` / ``z_new [S, 3]``, ``out [S, N_OUT]`` (the evaluation's results, columns below) and
 ``params [N_PARAMS]`` (gains and limits, indices below; built by :class:`FlightSoftwareParameters`
-in :mod:`tipcue.attitude.sim`).
+in :mod:`tipcue.attitude.config`).
 
 The loop ``advance_loop`` calls MuJoCo's C ``mj_step`` directly (by its address in the ``mujoco``
 package's library), one physics step at a time, which is exactly what ``mujoco.mj_step(m, d,

@@ -35,7 +35,6 @@ predicted one control period ahead as ``Omega + u_s dt / Js``, stays in ``[-Omeg
 from __future__ import annotations
 
 import dataclasses
-import math
 
 from tipcue.checks import check_real
 

@@ -26,7 +26,7 @@ from __future__ import annotations
 import math
 
 from .control import ControllerGains
-from .sim import AttitudeConfig
+from .config import AttitudeConfig
 
 #: Flat override name -> (where, attribute): ``"config"`` is :class:`AttitudeConfig`, ``"gains"``
 #: is :class:`ControllerGains`.

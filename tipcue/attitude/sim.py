@@ -26,7 +26,6 @@ does no per-step numpy work.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import numbers
 
@@ -37,12 +36,11 @@ from tipcue.checks import check_real
 from tipcue.orbit import DEFAULT_EPOCH_UTC, OMEGA_EARTH_RAD_S, R_EARTH_M, Ephemeris, earth_rotation_angle_rad
 
 from . import _kernels as K
-from .control import ControllerGains, rate_loop_gain
+from .config import RPM_TO_RAD_S, AttitudeConfig, FlightSoftwareParameters
 from .model import SatelliteParameters, build_model, satellite_parameters
 from .mrp import mrp_to_quat, principal_angle_rad, quat_to_dcm_NB, quat_to_mrp
 from .pointing import PointingMode
-
-RPM_TO_RAD_S = 2.0 * math.pi / 60.0
+from .trajectory import Trajectory
 
 #: Largest initial body rate component accepted by ``reset`` [rad/s] (57 deg/s).
 MAX_INITIAL_BODY_RATE_RAD_S = 1.0
@@ -56,156 +54,10 @@ _MJ_STATE = mujoco.mjtState.mjSTATE_INTEGRATION
 #: Attributes bound to one process's MjModel / MjData: rebuilt on unpickling, never pickled.
 _MUJOCO_BOUND = ("model", "data", "_m_address", "_d_address", "_mj_step_address", "_qpos", "_qvel", "_ctrl")
 
-#: How the compiled flight software is stepped: ``"numba"`` (the compiled loop calls MuJoCo's C
-#: ``mj_step``), ``"numba-pyloop"`` (a Python loop over ``mujoco.mj_step``), ``"auto"`` (the first
-#: where MuJoCo's C library is found, else the second). Same trajectories bit for bit.
-BACKENDS = ("auto", "numba", "numba-pyloop")
 
 
 class AttitudeDivergenceError(RuntimeError):
     """The physics produced a non-finite or impossible state; the simulation must be reset."""
-
-
-def _finite_real(name: str, value, low: float, high: float, unit: str, low_open: bool = False) -> float:
-    return check_real(value, name, low, high, low_open=low_open, unit=unit)
-
-
-@dataclasses.dataclass(frozen=True)
-class AttitudeConfig:
-    """Flight software and integration settings (validated at construction).
-
-    The defaults are the paper's profile (``attitude_config("paper")``); ``attitude_config(
-    "bsk-rl-defaults")`` gives BSK-RL 1.3.8's own satellite defaults.
-
-    Attributes
-    ----------
-    control_period_s : float
-        Flight-software period Tc [s], in (0, 10]. See bench/attitude_timing_study.py for the choice
-        of the default.
-    physics_step_s : float
-        RK4 step [s]; ``control_period_s`` must be an integer multiple of it.
-    gains : ControllerGains
-        MRP steering and rate-servo gains.
-    settle_tolerance_mrp : float
-        ``settled`` needs ``|sigma_BR| <=`` this, in (0, 1] (0.01: 2.29 deg; BSK-RL's
-        ``imageAttErrorRequirement``).
-    settle_rate_tolerance_rad_s : float
-        ``settled`` also needs the rate error norm ``|omega_BN - omega_RN| <=`` this [rad/s], in
-        (0, inf]; ``math.inf`` drops the requirement (BSK-RL's ``imageRateErrorRequirement``: the
-        paper's reference [11] sets 0.01, BSK-RL's default is none).
-    wheel_max_torque_N_m : float
-        Wheel motor torque limit [N m], > 0 (BSK-RL's ``u_max``; also the MuJoCo motors'
-        ``ctrlrange``; the paper: 0.4, BSK-RL's default 0.2).
-    wheel_max_speed_rpm : float
-        Wheel speed limit enforced by the flight software [rpm], > 0.
-    fsw_inertia_B_kg_m2 : tuple of 3 floats or None
-        Diagonal inertia the flight software uses [kg m^2]; ``None``: the bus (hub) inertia of the
-        MJCF, wheels excluded, as BSK-RL's ``ISCPntB_B``.
-    backend : str
-        How the one (compiled) flight software is stepped (:data:`BACKENDS`): ``"auto"`` (default),
-        ``"numba"`` (compiled loop calling MuJoCo's C ``mj_step``) or ``"numba-pyloop"`` (Python loop
-        over ``mujoco.mj_step``); the trajectories are the same bit for bit.
-    """
-
-    control_period_s: float = 1.0
-    physics_step_s: float = 1.0
-    gains: ControllerGains = dataclasses.field(default_factory=ControllerGains)
-    settle_tolerance_mrp: float = 0.01
-    settle_rate_tolerance_rad_s: float = 0.01
-    wheel_max_torque_N_m: float = 0.4
-    wheel_max_speed_rpm: float = 6000.0
-    fsw_inertia_B_kg_m2: tuple[float, float, float] | None = None
-    backend: str = "auto"
-
-    def __post_init__(self):
-        tc = _finite_real("AttitudeConfig.control_period_s", self.control_period_s, 0.0, 10.0, "s", low_open=True)
-        h = _finite_real("AttitudeConfig.physics_step_s", self.physics_step_s, 0.0, tc, "s", low_open=True)
-        ratio = tc / h
-        if abs(ratio - round(ratio)) > 1e-9 * ratio:
-            raise ValueError(
-                f"AttitudeConfig.control_period_s ({tc} s) must be an integer multiple of physics_step_s "
-                f"({h} s); their ratio is {ratio:.6g}"
-            )
-        if not isinstance(self.gains, ControllerGains):
-            raise ValueError(f"AttitudeConfig.gains must be a ControllerGains, got {type(self.gains).__name__}")
-        _finite_real("AttitudeConfig.settle_tolerance_mrp", self.settle_tolerance_mrp, 0.0, 1.0, "", low_open=True)
-        rate_tol = self.settle_rate_tolerance_rad_s
-        if not (rate_tol == math.inf):
-            _finite_real(
-                "AttitudeConfig.settle_rate_tolerance_rad_s (or math.inf: no rate requirement)",
-                rate_tol, 0.0, 10.0, "rad/s", low_open=True,
-            )
-        _finite_real("AttitudeConfig.wheel_max_torque_N_m", self.wheel_max_torque_N_m, 0.0, 100.0, "N m", low_open=True)
-        _finite_real("AttitudeConfig.wheel_max_speed_rpm", self.wheel_max_speed_rpm, 0.0, 1e5, "rpm", low_open=True)
-        if self.fsw_inertia_B_kg_m2 is not None:
-            values = tuple(self.fsw_inertia_B_kg_m2)
-            if len(values) != 3:
-                raise ValueError(f"AttitudeConfig.fsw_inertia_B_kg_m2 must be 3 values or None, got {values!r}")
-            for v in values:
-                _finite_real("AttitudeConfig.fsw_inertia_B_kg_m2 entries", v, 0.0, 1e6, "kg m^2", low_open=True)
-        if self.backend not in BACKENDS:
-            removed = " (the numpy back-end was removed: the compiled flight software is the one implementation)"
-            raise ValueError(
-                f"AttitudeConfig.backend must be one of {BACKENDS}, got {self.backend!r}"
-                + (removed if self.backend == "numpy" else "")
-            )
-
-    @property
-    def physics_steps_per_control(self) -> int:
-        return int(round(self.control_period_s / self.physics_step_s))
-
-    @property
-    def wheel_max_speed_rad_s(self) -> float:
-        return self.wheel_max_speed_rpm * RPM_TO_RAD_S
-
-    def resolved_backend(self) -> str:
-        """The back-end actually used: ``"auto"`` resolved (``"numba"`` where MuJoCo's C library can be
-        called directly, else ``"numba-pyloop"``); ``"numba"`` without that library is an error."""
-        if self.backend == "numba-pyloop":
-            return self.backend
-        if K.mj_step_address() is None:
-            if self.backend == "numba":
-                raise RuntimeError(
-                    "AttitudeConfig.backend='numba' needs MuJoCo's C mj_step from the mujoco package's "
-                    "shared library, which was not found or failed its self-check; use 'auto' or 'numba-pyloop'"
-                )
-            return "numba-pyloop"
-        return "numba"
-
-    def check_stability(self, fsw_inertia_B_kg_m2) -> None:
-        """Raise ``ValueError`` if the discrete rate loop is unstable: ``P Tc / I_min >= 2``."""
-        i_min = float(np.min(fsw_inertia_B_kg_m2))
-        gain = rate_loop_gain(self.gains.P, self.control_period_s, i_min)
-        if gain >= 2.0:
-            raise ValueError(
-                f"AttitudeConfig.control_period_s = {self.control_period_s} s with ControllerGains.P = "
-                f"{self.gains.P} and I_min = {i_min} kg m^2 gives P*Tc/I_min = {gain:.3g} >= 2: the "
-                f"discrete rate loop is unstable; use control_period_s < {2.0 * i_min / self.gains.P:.4g} s"
-            )
-
-
-@dataclasses.dataclass(frozen=True, eq=False)
-class Trajectory:
-    """States at each control instant of one :meth:`AttitudeSim.advance_recorded` call.
-
-    Arrays have K = steps_run + 1 rows (the start and every instant reached); the quantities are
-    those the flight software saw at each instant (``wheel_torque_N_m`` is the command applied
-    from that instant on; on the last row, the command pending for the next step).
-    """
-
-    t_s: np.ndarray  # [K]
-    sigma_BN: np.ndarray  # [K, S, 3] short-set MRP
-    omega_BN_B: np.ndarray  # [K, S, 3] rad/s
-    wheel_speed_rad_s: np.ndarray  # [K, S, 3] relative to the bus
-    attitude_error_norm: np.ndarray  # [K, S] |sigma_BR|
-    sigma_BR: np.ndarray  # [K, S, 3]
-    rate_error_B_rad_s: np.ndarray  # [K, S, 3] omega_BN - omega_RN
-    boresight_eci: np.ndarray  # [K, S, 3] unit
-    wheel_torque_N_m: np.ndarray  # [K, S, 3]
-
-    @property
-    def steps_run(self) -> int:
-        return int(self.t_s.shape[0]) - 1
 
 
 def random_initial_state(rng: np.random.Generator, n_satellites: int, max_wheel_speed_rpm: float = 1500.0):
@@ -273,23 +125,13 @@ class AttitudeSim:
         self.ephemeris = ephemeris
         if theta0_rad is None:
             theta0_rad = earth_rotation_angle_rad(DEFAULT_EPOCH_UTC)
-        self.theta0_rad = _finite_real("theta0_rad", theta0_rad, -1e6, 1e6, "rad")
+        self.theta0_rad = check_real(theta0_rad, "theta0_rad", -1e6, 1e6, unit="rad")
 
         self.backend = cfg.resolved_backend()
-        g = cfg.gains
-        params = np.zeros(K.N_PARAMS)
-        params[K.P_K1], params[K.P_K3], params[K.P_OMEGA_MAX] = g.K1, g.K3, g.omega_max_rad_s
-        params[K.P_P], params[K.P_KI], params[K.P_INT_LIMIT] = g.P, g.Ki, g.integral_limit
-        params[K.P_FEEDFORWARD] = 1.0 if g.feedforward else 0.0
-        params[K.P_DT] = cfg.control_period_s
-        params[K.P_IX : K.P_IZ + 1] = self.fsw_inertia_B_kg_m2
-        params[K.P_JS] = self.satellite.wheel_spin_inertia_kg_m2
-        params[K.P_U_MAX] = cfg.wheel_max_torque_N_m
-        params[K.P_OMEGA_W_MAX] = cfg.wheel_max_speed_rad_s
-        params[K.P_SETTLE_TOL] = cfg.settle_tolerance_mrp
-        params[K.P_SETTLE_RATE_TOL] = cfg.settle_rate_tolerance_rad_s
-        params[K.P_DIVERGE_RATE] = DIVERGED_BODY_RATE_RAD_S
-        self._params = params
+        self.parameters = FlightSoftwareParameters.of(
+            cfg, self.fsw_inertia_B_kg_m2, self.satellite.wheel_spin_inertia_kg_m2, DIVERGED_BODY_RATE_RAD_S
+        )
+        self._params = self.parameters.as_array()
 
         self._bind_mujoco()
         self._modes = np.full(n, int(PointingMode.HOLD), dtype=np.int64)
@@ -362,7 +204,7 @@ class AttitudeSim:
         if ephemeris is None:
             raise ValueError("set_orbit needs an ephemeris")
         self._check_ephemeris(ephemeris)
-        theta0 = _finite_real("theta0_rad", theta0_rad, -1e6, 1e6, "rad")
+        theta0 = check_real(theta0_rad, "theta0_rad", -1e6, 1e6, unit="rad")
         self.ephemeris = ephemeris
         self.theta0_rad = theta0
         self._stack_ephemeris()
@@ -401,7 +243,7 @@ class AttitudeSim:
                 f"got max |speed| = {np.max(np.abs(wheels)):.6g} rad/s"
             )
         t_max = self.ephemeris.duration_s if self.ephemeris is not None else 1e12
-        t0 = _finite_real("t_s", t_s, 0.0, t_max, "s")
+        t0 = check_real(t_s, "t_s", 0.0, t_max, unit="s")
         mujoco.mj_resetData(self.model, self.data)
         qpos = self._qpos.reshape(n, 7)
         qvel = self._qvel.reshape(n, 6)
@@ -564,22 +406,12 @@ class AttitudeSim:
         steps = self._run(n, mask, mode, rec)
         rec = rec[: steps + 1]
         t = self._t0 + (k_start + np.arange(steps + 1)) * self.config.control_period_s
-        return Trajectory(
-            t_s=t,
-            sigma_BN=rec[:, :, K.R_SIGMA_BN : K.R_SIGMA_BN + 3].copy(),
-            omega_BN_B=rec[:, :, K.R_OMEGA_BN : K.R_OMEGA_BN + 3].copy(),
-            wheel_speed_rad_s=rec[:, :, K.R_WHEEL : K.R_WHEEL + 3].copy(),
-            attitude_error_norm=rec[:, :, K.R_ERR_NORM].copy(),
-            sigma_BR=rec[:, :, K.R_SIGMA_BR : K.R_SIGMA_BR + 3].copy(),
-            rate_error_B_rad_s=rec[:, :, K.R_OMEGA_BR : K.R_OMEGA_BR + 3].copy(),
-            boresight_eci=rec[:, :, K.R_BORESIGHT_N : K.R_BORESIGHT_N + 3].copy(),
-            wheel_torque_N_m=rec[:, :, K.R_U : K.R_U + 3].copy(),
-        )
+        return Trajectory.from_record(t, rec)
 
     def advance_time(self, duration_s: float, stop_when_settled=None, stop_on: str = "any") -> int:
         """:meth:`advance` by ``duration_s`` (an integer number of control periods)."""
         tc = self.config.control_period_s
-        d = _finite_real("duration_s", duration_s, 0.0, 1e9, "s")
+        d = check_real(duration_s, "duration_s", 0.0, 1e9, unit="s")
         n = round(d / tc)
         if abs(n * tc - d) > 1e-9 * max(1.0, d):
             raise ValueError(f"duration_s = {d} s is not a multiple of the control period {tc} s")

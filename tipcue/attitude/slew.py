@@ -9,7 +9,8 @@ import numpy as np
 
 from tipcue.checks import check_real
 
-from .sim import RPM_TO_RAD_S, AttitudeConfig, AttitudeSim
+from .config import RPM_TO_RAD_S, AttitudeConfig
+from .sim import AttitudeSim
 
 
 @dataclasses.dataclass(frozen=True, eq=False)

@@ -6,7 +6,7 @@ import dataclasses
 import datetime as _dt
 
 from ..attitude.profiles import ATTITUDE_FIELDS, ATTITUDE_PROFILES, DEFAULT_PROFILE, attitude_config
-from ..attitude.sim import AttitudeConfig
+from ..attitude.config import AttitudeConfig
 from ..checks import check_int, check_real
 from ..mission.comm import COMM_MODES, CommConfig
 from ..orbit import constellations as _constellations

@@ -8,8 +8,6 @@ learned policy sees.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from ..checks import check_int, check_real

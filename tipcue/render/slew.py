@@ -21,7 +21,7 @@ import numpy as np
 
 from tipcue import orbit
 from tipcue.attitude import AttitudeSim, dcm_to_mrp
-from tipcue.attitude.sim import RPM_TO_RAD_S
+from tipcue.attitude.config import RPM_TO_RAD_S
 from tipcue.orbit.constants import OMEGA_EARTH_RAD_S, R_EARTH_M
 
 from . import scene as _scene

@@ -42,7 +42,7 @@ from tensordict import TensorDict, TensorDictBase
 
 from . import checkpoint as ckpt
 from .adapter import GROUP
-from .config import PPOConfig, config_from_dict, config_to_dict
+from .config import PPOConfig, config_to_dict
 from .envs import EnvFactory, make_parallel_env
 from .gae import semi_mdp_gae
 from .models import ActorCritic, DecidingActor
