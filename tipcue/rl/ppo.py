@@ -43,6 +43,7 @@ from tensordict import TensorDict, TensorDictBase
 from . import checkpoint as ckpt
 from .adapter import GROUP
 from .config import PPOConfig, config_to_dict
+from .loss import ppo_loss
 from .envs import EnvFactory, make_parallel_env
 from .gae import semi_mdp_gae
 from .models import ActorCritic, DecidingActor
@@ -404,29 +405,16 @@ class PPOTrainer:
             for idx in torch.tensor_split(perm, n_mb):
                 mb = data[idx]
                 dist = self.model.dist(mb["observation"], mb["action_mask"])
-                logp = dist.log_prob(mb["action"])
-                log_ratio = logp - mb["old_log_prob"]
-                ratio = log_ratio.exp()
-                adv = mb["advantage"]
-                if cfg.normalize_advantage and adv.numel() > 1:
-                    adv = (adv - adv.mean()) / (adv.std() + 1e-8)
-                pg = -torch.min(ratio * adv, ratio.clamp(1 - cfg.clip_eps, 1 + cfg.clip_eps) * adv)
-                pg_loss = pg.mean()
-                value = self.model.value(mb["observation"])
-                verr = (value - mb["value_target"]).pow(2)
-                if cfg.vf_loss_clip is not None:
-                    verr = verr.clamp(max=cfg.vf_loss_clip)
-                v_loss = 0.5 * verr.mean()
-                entropy = dist.entropy().mean()
-                approx_kl = ((ratio - 1) - log_ratio).mean()
-                loss = pg_loss + cfg.vf_coef * v_loss
-                if cfg.ent_coef != 0:
-                    loss = loss - cfg.ent_coef * entropy
-                if self.kl_coef > 0:
-                    loss = loss + self.kl_coef * approx_kl
+                terms = ppo_loss(
+                    dist.log_prob(mb["action"]), mb["old_log_prob"], mb["advantage"],
+                    self.model.value(mb["observation"]), mb["value_target"], dist.entropy(),
+                    clip_eps=cfg.clip_eps, vf_coef=cfg.vf_coef, ent_coef=cfg.ent_coef, kl_coef=self.kl_coef,
+                    normalize_advantage=cfg.normalize_advantage, vf_loss_clip=cfg.vf_loss_clip,
+                )  # fmt: skip
+                loss = terms.total
                 if not torch.isfinite(loss):
                     raise FloatingPointError(
-                        f"non-finite PPO loss (policy {float(pg_loss)}, value {float(v_loss)}); "
+                        f"non-finite PPO loss (policy {float(terms.policy)}, value {float(terms.value)}); "
                         "check the observations and rewards for inf/nan"
                     )
                 self.optimizer.zero_grad(set_to_none=True)
@@ -436,19 +424,17 @@ class PPOTrainer:
                 else:
                     gn = torch.nn.utils.clip_grad_norm_(self.model.parameters(), float("inf"))
                 self.optimizer.step()
-                with torch.no_grad():
-                    clip_frac = ((ratio - 1).abs() > cfg.clip_eps).float().mean()
                 for k, val in (
-                    ("loss/policy", pg_loss),
-                    ("loss/value", v_loss),
-                    ("loss/entropy", entropy),
-                    ("ppo/approx_kl", approx_kl),
-                    ("ppo/clip_frac", clip_frac),
+                    ("loss/policy", terms.policy),
+                    ("loss/value", terms.value),
+                    ("loss/entropy", terms.entropy),
+                    ("ppo/approx_kl", terms.approx_kl),
+                    ("ppo/clip_frac", terms.clip_frac),
                     ("ppo/grad_norm", gn),
                 ):
                     sums[k] = sums.get(k, 0.0) + float(val.detach())
                 count += 1
-                epoch_kl.append(float(approx_kl.detach()))
+                epoch_kl.append(float(terms.approx_kl.detach()))
             kls.append(float(np.mean(epoch_kl)))
             if cfg.target_kl_stop is not None and kls[-1] > 1.5 * cfg.target_kl_stop:
                 break
