@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from tipcue.benchmark import Cell, Grid, METRIC_COLUMNS, ResultsTable, follower_offsets, quick_grid, run_cell, run_grid
+from tipcue.benchmark.runner import EnvReuse
 from tipcue.benchmark import runner as runner_mod
 from tipcue.benchmark.report import build_report, check_claims, relative_reward_table, write_markdown
 
@@ -68,7 +69,7 @@ def test_resume_skips_finished_cells(tmp_path, monkeypatch):
 
     played = []
     real = runner_mod.run_cell
-    monkeypatch.setattr(runner_mod, "run_cell", lambda cell, reuse=True: played.append(cell) or real(cell, reuse))
+    monkeypatch.setattr(runner_mod, "run_cell", lambda cell, reuse=None: played.append(cell) or real(cell, reuse))
     again = run_grid(grid, tmp_path, jobs=1, progress=False)
     assert (again.ran, again.skipped) == (0, 4) and played == []
 
@@ -93,9 +94,10 @@ def test_resume_skips_finished_cells(tmp_path, monkeypatch):
 def test_a_cell_reruns_to_the_same_result(tmp_path):
     cell = Cell("random", "string", 3, 2000.0, "free", 4, 0.1)
     other = Cell("greedy", "string", 3, 2000.0, "free", 4, 0.1)
-    fresh, det_fresh = run_cell(cell, reuse_env=False)
-    run_cell(other, reuse_env=True)  # leaves a used env of the same config in this process's cache
-    reused, det_reused = run_cell(cell, reuse_env=True)
+    fresh, det_fresh = run_cell(cell)
+    reuse = EnvReuse()
+    run_cell(other, reuse)  # leaves a used env of the same config in the reuse holder
+    reused, det_reused = run_cell(cell, reuse)
     assert reused["env_reused"] and not fresh["env_reused"]
     _same(fresh, reused)
     assert det_fresh == det_reused

@@ -131,29 +131,41 @@ def _row_from_metrics(cell: Cell, m: dict, knowledge: str) -> tuple[dict, dict]:
     return row, details
 
 
-_ENV_CACHE: dict = {}
+class EnvReuse:
+    """The last env built, handed to the next cell of the same config instead of a new one (one
+    env at a time: keeping every geometry's env would hold every MuJoCo model). ``reset(seed=...)``
+    restarts an episode bit for bit, so reuse does not change results. Each group of cells (one
+    process) owns one; there is no module-level cache."""
+
+    def __init__(self) -> None:
+        self.config = None
+        self.env = None
+
+    def env_for(self, config) -> tuple[TipCueParallelEnv, float, bool]:
+        """``(env, construction wall s, reused)`` for ``config``."""
+        if self.env is not None and self.config == config:
+            return self.env, 0.0, True
+        env, dt = _new_env(config)
+        self.config, self.env = config, env
+        return env, dt, False
 
 
-def _env_for(config, reuse: bool):
-    """An env for ``config``; with ``reuse``, the previous one of this process when the config matches
-    (``reset(seed=...)`` restarts an episode bit for bit, so reuse does not change results)."""
-    if reuse and config in _ENV_CACHE:
-        return _ENV_CACHE[config], 0.0, True
+def _new_env(config) -> tuple[TipCueParallelEnv, float]:
     t0 = time.perf_counter()
     env = TipCueParallelEnv(config)
-    dt = time.perf_counter() - t0
-    if reuse:
-        _ENV_CACHE.clear()  # one at a time: a cache of every geometry would hold every MuJoCo model
-        _ENV_CACHE[config] = env
-    return env, dt, False
+    return env, time.perf_counter() - t0
 
 
-def run_cell(cell: Cell, reuse_env: bool = True) -> tuple[dict, dict]:
-    """Play one cell; returns ``(row, details)`` (see the module docstring)."""
+def run_cell(cell: Cell, reuse: EnvReuse | None = None) -> tuple[dict, dict]:
+    """Play one cell; returns ``(row, details)`` (see the module docstring). With ``reuse``, the env
+    of the previous cell is played again when its config matches."""
     base = cell.env_config()
     policy = make_policy(cell.policy, base.n_obs_targets, seed=cell.seed)
     config = config_for(cell.policy, base, policy)
-    env, construct_s, reused = _env_for(config, reuse_env)
+    if reuse is not None:
+        env, construct_s, reused = reuse.env_for(config)
+    else:
+        (env, construct_s), reused = _new_env(config), False
     timed = TimedPolicy(policy, config.n_obs_targets + 1)
     t0 = time.perf_counter()
     obs, infos = env.reset(seed=cell.seed)
@@ -182,7 +194,8 @@ def run_cell(cell: Cell, reuse_env: bool = True) -> tuple[dict, dict]:
 
 
 def _run_group(cells: list[Cell], reuse_env: bool = True) -> list[tuple[dict, dict]]:
-    return [run_cell(c, reuse_env) for c in cells]
+    reuse = EnvReuse() if reuse_env else None
+    return [run_cell(c, reuse) for c in cells]
 
 
 _THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS")
