@@ -26,6 +26,7 @@ import dataclasses
 import math
 import os
 from collections import Counter, defaultdict
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -126,18 +127,31 @@ class Report:
         return "\n".join(c.line() for c in self.claims)
 
 
+# ----------------------------------------------------------------------------- matching cells
+#: The fields that make two results rows the same episode setting (rows differ in policy and comm).
+MATCH_FIELDS = ("constellation", "n_satellites", "rate", "seed", "episode_orbits")
+
+
+def match_key(row: dict, without: tuple = ()) -> tuple:
+    """``row``'s values of :data:`MATCH_FIELDS`, less ``without``: the one key of matched cells."""
+    return tuple(row[f] for f in MATCH_FIELDS if f not in without)
+
+
+#: The paper's focus cell (Figures 8 and 9): ring S = 6 at 1000 targets/h with communication.
+FOCUS_CELL = {"constellation": "ring", "n_satellites": 6, "rate": 1000.0, "comm": "free"}
+FOCUS_TEXT = "ring S = 6, 1000/h, comm"
+
+
 # ----------------------------------------------------------------------------- tables
 def relative_reward_table(rows, reference: str, comm: str = "free"):
     """``{policy: {"ring"|"string"|"all": (mean, std, n)}}``: 100 x R_policy / R_reference over the
     matched cells with ``comm`` (cells whose reference reward is 0 are left out)."""
-    ref = {(r["constellation"], r["n_satellites"], r["rate"], r["seed"], r["episode_orbits"]): r["total_reward"]
-           for r in rows if r["policy"] == reference and r["comm"] == comm}
+    ref = {match_key(r): r["total_reward"] for r in rows if r["policy"] == reference and r["comm"] == comm}
     ratios = defaultdict(lambda: defaultdict(list))
     for r in rows:
         if r["comm"] != comm:
             continue
-        key = (r["constellation"], r["n_satellites"], r["rate"], r["seed"], r["episode_orbits"])
-        base = ref.get(key)
+        base = ref.get(match_key(r))
         if not base:
             continue
         x = 100.0 * r["total_reward"] / base
@@ -192,73 +206,101 @@ def _write_csv(path: Path, rows: list[dict]) -> Path:
 
 
 # ----------------------------------------------------------------------------- claims
+def _comm_pairs(rows):
+    """Matched (free, none) rows with S >= 2."""
+    none = {match_key(r): r for r in rows if r["comm"] == "none"}
+    return [(r, none[match_key(r)]) for r in rows
+            if r["comm"] == "free" and r["n_satellites"] >= 2 and match_key(r) in none]
+
+
+def _claim_ik75(rows):
+    big = [r for r in rows if r["comm"] == "free" and r["n_satellites"] >= 6]
+    if not big:
+        return None, "no cell with S >= 6"
+    ok = [r for r in big if r["imaged_per_known_pct"] > 75.0]
+    worst = min(big, key=lambda r: r["imaged_per_known_pct"])
+    by_s = {s: _mean_std([r["imaged_per_known_pct"] for r in big if r["n_satellites"] == s])[0]
+            for s in sorted({r["n_satellites"] for r in big})}
+    return len(ok) == len(big), (
+        f"{len(ok)}/{len(big)} cells; lowest {worst['imaged_per_known_pct']:.1f} % "
+        f"({worst['constellation']}-{worst['n_satellites']}, {worst['rate']:g}/h); mean by S: "
+        + ", ".join(f"S={s}: {v:.1f} %" for s, v in by_s.items()))
+
+
+def _claim_superlinear(rows):
+    free = [r for r in rows if r["comm"] == "free"]
+    base = {match_key(r, ("n_satellites",)): r["total_reward"] for r in free if r["n_satellites"] == 1}
+    ratios = []
+    for r in free:
+        b = base.get(match_key(r, ("n_satellites",)))
+        if r["n_satellites"] > 1 and b:
+            ratios.append((r["total_reward"] / (r["n_satellites"] * b), r))
+    if not ratios:
+        return None, "needs S = 1 and S > 1 cells with comm"
+    ok = [x for x, _ in ratios if x > 1.0]
+    by_rs = defaultdict(list)
+    for x, r in ratios:
+        by_rs[(r["rate"], r["n_satellites"])].append(x)
+    rates = sorted({k[0] for k in by_rs})
+    per_rate = "; ".join(f"{rate:g}/h: " + ", ".join(
+        f"S={s}: {np.mean(v):.2f}" for (rr, s), v in sorted(by_rs.items()) if rr == rate) for rate in rates)
+    return len(ok) == len(ratios), (
+        f"{len(ok)}/{len(ratios)} cells; R(S) / (S R(1)), mean over constellations and seeds, {per_rate}")
+
+
+def _claim_nocomm(rows):
+    pairs = _comm_pairs(rows)
+    if not pairs:
+        return None, "needs matched free / none cells with S >= 2"
+    rew = [a["total_reward"] > b["total_reward"] for a, b in pairs]
+    ipct = [a["imaged_pct"] > b["imaged_pct"] for a, b in pairs]
+    a, b = min(pairs, key=lambda ab: ab[0]["total_reward"] / max(ab[1]["total_reward"], 1e-12))
+    return all(rew) and all(ipct), (
+        f"reward lower without comm in {sum(rew)}/{len(pairs)} cells, I % lower in {sum(ipct)}/{len(pairs)}; "
+        f"smallest comm/none reward ratio {a['total_reward'] / max(b['total_reward'], 1e-12):.2f} "
+        f"({a['constellation']}-{a['n_satellites']}, {a['rate']:g}/h)")
+
+
+def _claim_unique(rows):
+    pairs = _comm_pairs(rows)
+    if not pairs:
+        return None, "needs matched free / none cells with S >= 2"
+    uniq = [a["unique_images"] >= b["unique_images"] for a, b in pairs]
+    tot = [a["total_images"] >= b["total_images"] for a, b in pairs]
+    return all(uniq), (f"{sum(uniq)}/{len(pairs)} cells; total images (with duplicates) also at least as many "
+                       f"in {sum(tot)}/{len(pairs)}")
+
+
+@dataclasses.dataclass(frozen=True)
+class ClaimSpec:
+    """One of the paper's claims: its key, its statement and its check on one policy's rows
+    (``rows -> (holds or None when not testable, detail)``)."""
+
+    key: str
+    statement: str
+    check: Callable[[list], tuple]
+
+
+#: The paper's claims checked by the report, in its order.
+CLAIMS = (
+    ClaimSpec("ik75", "I/K > 75 % for S >= 6 (with comm)", _claim_ik75),
+    ClaimSpec("superlinear", "reward grows faster than S with comm: R(S) > S x R(1)", _claim_superlinear),
+    ClaimSpec("nocomm", "no comm is worse everywhere (S >= 2): lower reward and I %", _claim_nocomm),
+    ClaimSpec("unique", "comm gives at least as many unique images (Fig. 6, S >= 2)", _claim_unique),
+)
+
+
 def check_claims(rows, policies=None, main_orbits=None) -> list[Claim]:
-    """The paper's claims, checked per policy on the cells with ``main_orbits``-orbit episodes."""
+    """:data:`CLAIMS`, checked per policy on the cells with ``main_orbits``-orbit episodes."""
     if main_orbits is not None:
         rows = [r for r in rows if r["episode_orbits"] == main_orbits]
     policies = policies or sorted({r["policy"] for r in rows})
     claims = []
     for p in policies:
         pr = [r for r in rows if r["policy"] == p]
-        free = [r for r in pr if r["comm"] == "free"]
-        # 1. I/K > 75 % for S >= 6 (with communication).
-        big = [r for r in free if r["n_satellites"] >= 6]
-        st = "I/K > 75 % for S >= 6 (with comm)"
-        if not big:
-            claims.append(Claim("ik75", st, p, None, "no cell with S >= 6"))
-        else:
-            ok = [r for r in big if r["imaged_per_known_pct"] > 75.0]
-            worst = min(big, key=lambda r: r["imaged_per_known_pct"])
-            by_s = {s: _mean_std([r["imaged_per_known_pct"] for r in big if r["n_satellites"] == s])[0]
-                    for s in sorted({r["n_satellites"] for r in big})}
-            claims.append(Claim("ik75", st, p, len(ok) == len(big),
-                                f"{len(ok)}/{len(big)} cells; lowest {worst['imaged_per_known_pct']:.1f} % "
-                                f"({worst['constellation']}-{worst['n_satellites']}, {worst['rate']:g}/h); mean by S: "
-                                + ", ".join(f"S={s}: {v:.1f} %" for s, v in by_s.items())))
-        # 2. Superlinear: R(S) > S * R(1) with communication.
-        st = "reward grows faster than S with comm: R(S) > S x R(1)"
-        base = {(r["constellation"], r["rate"], r["seed"]): r["total_reward"] for r in free if r["n_satellites"] == 1}
-        ratios = []
-        for r in free:
-            b = base.get((r["constellation"], r["rate"], r["seed"]))
-            if r["n_satellites"] > 1 and b:
-                ratios.append((r["total_reward"] / (r["n_satellites"] * b), r))
-        if not ratios:
-            claims.append(Claim("superlinear", st, p, None, "needs S = 1 and S > 1 cells with comm"))
-        else:
-            ok = [x for x, _ in ratios if x > 1.0]
-            by_rs = defaultdict(list)
-            for x, r in ratios:
-                by_rs[(r["rate"], r["n_satellites"])].append(x)
-            rates = sorted({k[0] for k in by_rs})
-            per_rate = "; ".join(f"{rate:g}/h: " + ", ".join(
-                f"S={s}: {np.mean(v):.2f}" for (rr, s), v in sorted(by_rs.items()) if rr == rate) for rate in rates)
-            claims.append(Claim("superlinear", st, p, len(ok) == len(ratios),
-                                f"{len(ok)}/{len(ratios)} cells; R(S) / (S R(1)), mean over constellations and seeds, "
-                                f"{per_rate}"))
-        # 3. No communication is worse everywhere (S >= 2): reward and I %.
-        st = "no comm is worse everywhere (S >= 2): lower reward and I %"
-        none = {(r["constellation"], r["n_satellites"], r["rate"], r["seed"]): r for r in pr if r["comm"] == "none"}
-        pairs = [(r, none[k]) for r in free if r["n_satellites"] >= 2
-                 and (k := (r["constellation"], r["n_satellites"], r["rate"], r["seed"])) in none]
-        if not pairs:
-            claims.append(Claim("nocomm", st, p, None, "needs matched free / none cells with S >= 2"))
-        else:
-            rew = [a["total_reward"] > b["total_reward"] for a, b in pairs]
-            ipct = [a["imaged_pct"] > b["imaged_pct"] for a, b in pairs]
-            worst = min(pairs, key=lambda ab: ab[0]["total_reward"] / max(ab[1]["total_reward"], 1e-12))
-            a, b = worst
-            claims.append(Claim("nocomm", st, p, all(rew) and all(ipct),
-                                f"reward lower without comm in {sum(rew)}/{len(pairs)} cells, I % lower in "
-                                f"{sum(ipct)}/{len(pairs)}; smallest comm/none reward ratio "
-                                f"{a['total_reward'] / max(b['total_reward'], 1e-12):.2f} "
-                                f"({a['constellation']}-{a['n_satellites']}, {a['rate']:g}/h)"))
-            # 4. Figure 6: comm gives at least as many unique images.
-            uniq = [a["unique_images"] >= b["unique_images"] for a, b in pairs]
-            tot = [a["total_images"] >= b["total_images"] for a, b in pairs]
-            claims.append(Claim("unique", "comm gives at least as many unique images (Fig. 6, S >= 2)", p, all(uniq),
-                                f"{sum(uniq)}/{len(pairs)} cells; total images (with duplicates) also at least as "
-                                f"many in {sum(tot)}/{len(pairs)}"))
+        for spec in CLAIMS:
+            holds, detail = spec.check(pr)
+            claims.append(Claim(spec.key, spec.statement, p, holds, detail))
     return claims
 
 
@@ -345,8 +387,8 @@ def fig_string_positions(rows, policy, path) -> Path | None:
 
 
 def _focus_cells(rows, policy):
-    rs = [r for r in rows if r["policy"] == policy and r["constellation"] == "ring" and r["n_satellites"] == 6
-          and r["rate"] == 1000.0 and r["comm"] == "free"]
+    """``policy``'s rows of :data:`FOCUS_CELL`, those of its longest episodes."""
+    rs = [r for r in rows if r["policy"] == policy and all(r[k] == v for k, v in FOCUS_CELL.items())]
     if not rs:
         return []
     longest = max(r["episode_orbits"] for r in rs)
@@ -368,19 +410,19 @@ def fig_orbit_scan(rows, policy, path) -> Path | None:
     ax.set_xticks(orbits)
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8, ncol=3)
-    ax.set_title(f"Figure 8 analogue ({policy}): ring S = 6, 1000/h, comm, {rs[0]['episode_orbits']:g} orbits, "
+    ax.set_title(f"Figure 8 analogue ({policy}): {FOCUS_TEXT}, {rs[0]['episode_orbits']:g} orbits, "
                  f"{len(rs)} seed(s)", fontsize=9)
     return _save(fig, path)
 
 
 def delay_shares(table: ResultsTable, rows, policy):
-    """Delays [s] and follower offsets of the imaged targets of the Ring-6 @ 1000/h cells of ``policy``."""
+    """Delays [s] and follower offsets of the imaged targets of ``policy``'s :data:`FOCUS_CELL` rows."""
     delays, offs = [], []
     for r in _focus_cells(rows, policy):
         d = table.details(r["cell_id"])
         if d is None:
             continue
-        o = follower_offsets(d["imager"], d["scanner"], 6)
+        o = follower_offsets(d["imager"], d["scanner"], FOCUS_CELL["n_satellites"])
         keep = o >= 0
         delays.append(np.asarray(d["scan_to_image_delay_s"], dtype=float)[keep])
         offs.append(o[keep])
@@ -409,7 +451,7 @@ def fig_delay_histogram(table, rows, policy, path):
     ax.set_ylabel("imaged targets")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8, title="imaged by")
-    ax.set_title(f"Figure 9 analogue ({policy}): ring S = 6, 1000/h, comm; {delays.size} imaged targets:\n"
+    ax.set_title(f"Figure 9 analogue ({policy}): {FOCUS_TEXT}; {delays.size} imaged targets:\n"
                  f"{100 * shares[0]:.1f} % imaged by the scanner itself, {100 * shares['1-3']:.1f} % by the next "
                  f"three followers", fontsize=9)
     return _save(fig, path), shares
