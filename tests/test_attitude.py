@@ -627,6 +627,19 @@ def test_stop_when_settled(orbit3):
     assert n_all == int(np.flatnonzero(both)[0])
     # already settled: no step runs
     assert sim.advance(10, stop_when_settled=0) == 0
+    # ... unless the test starts one step on: it stops at the first settled instant after the start
+    # (here the next one: the satellite stays settled), for both back-ends' loops
+    for backend in BACKENDS:
+        other = AttitudeSim(3, AttitudeConfig(backend=backend), ephemeris=orbit3)
+        other.reset_random(np.random.default_rng(1))
+        other.point_nadir()
+        other.advance(n_all)
+        assert other.settled.all() and other.advance(10, stop_when_settled=0, stop_from_step=1) == 1
+        assert other.settled[0] and other.steps_since_reset == n_all + 1
+        traj = other.advance_recorded(10, stop_when_settled=0, stop_from_step=1)
+        assert traj.steps_run == 1
+    with pytest.raises(ValueError, match="stop_from_step"):
+        sim.advance(10, stop_when_settled=0, stop_from_step=2)
 
 
 def test_hold_captures_the_current_attitude():

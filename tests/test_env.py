@@ -272,7 +272,7 @@ def test_image_pays_once_and_a_later_image_is_a_duplicate():
             else:
                 actions[a] = SCAN
         obs, rew, term, trunc, infos = env.step(actions)
-    while env.agents and len([i for i in env.event_log.images if i[2] == chosen]) < 2 and sim.kind.any():
+    while env.agents and len([i for i in env.event_log.images if i[2] == chosen]) < 2 and sim.actions.kind.any():
         obs, rew, term, trunc, infos = env.step({a: SCAN for a in env.agents if infos[a]["needs_action"]})
     assert chosen is not None, "the scenario needs a target both satellites can image"
     images = [i for i in env.event_log.images if i[2] == chosen]

@@ -424,13 +424,13 @@ def step_n(fn_addr, m_addr, d_addr, n):
 @_jit
 def advance_loop(
     fn_addr, m_addr, d_addr, n_sub, qpos, qvel, ctrl, t0, k_start, tc, theta0, eph, eph_h,
-    n_steps, modes, target_ecef, hold_sigma_RN, z, z_new, out, params, stop_mask, stop_mode, rec,
+    n_steps, modes, target_ecef, hold_sigma_RN, z, z_new, out, params, stop_mask, stop_mode, stop_from, rec,
 ):  # fmt: skip
     """Up to ``n_steps`` control steps from step ``k_start``; returns ``(steps_run, status)``.
 
-    Each step: evaluate at ``t_k = t0 + k tc``; record; stop if ``k == n_steps`` or the stop
-    condition holds at ``t_k``; else commit the integral and run ``n_sub`` physics steps with
-    ``ctrl`` held.
+    Each step: evaluate at ``t_k = t0 + k tc``; record; stop if ``k == n_steps`` or (from
+    ``k >= stop_from`` on) the stop condition holds at ``t_k``; else commit the integral and run
+    ``n_sub`` physics steps with ``ctrl`` held.
     """
     steps = 0
     for k in range(n_steps + 1):
@@ -445,7 +445,7 @@ def advance_loop(
             record(rec, k, qpos, qvel, out)
         if k == n_steps:
             break
-        if stop_met(out, stop_mask, stop_mode):
+        if k >= stop_from and stop_met(out, stop_mask, stop_mode):
             break
         for s in range(z.shape[0]):
             for i in range(3):

@@ -387,23 +387,25 @@ class AttitudeSim:
         """Advance one control period."""
         self.advance(1)
 
-    def advance(self, n_steps: int, stop_when_settled=None, stop_on: str = "any") -> int:
+    def advance(self, n_steps: int, stop_when_settled=None, stop_on: str = "any", stop_from_step: int = 0) -> int:
         """Advance up to ``n_steps`` control periods; return how many ran.
 
         With ``stop_when_settled`` (a satellite selection: int, indices or bool mask) the run stops
-        at the first control instant (the start included) at which ``stop_on`` = ``"any"`` / ``"all"``
-        of those satellites are settled; the state, errors and flags are then those of that
-        instant. References (modes, targets, holds) stay as set for the whole call.
+        at the first control instant at which ``stop_on`` = ``"any"`` / ``"all"`` of those satellites
+        are settled, testing from instant ``stop_from_step`` on (0: the start included; 1: from the
+        first step on); the state, errors and flags are then those of that instant. References
+        (modes, targets, holds) stay as set for the whole call.
         """
-        n, mask, mode = self._advance_args(n_steps, stop_when_settled, stop_on)
-        return self._run(n, mask, mode, self._no_rec)
+        n, mask, mode, first = self._advance_args(n_steps, stop_when_settled, stop_on, stop_from_step)
+        return self._run(n, mask, mode, first, self._no_rec)
 
-    def advance_recorded(self, n_steps: int, stop_when_settled=None, stop_on: str = "any") -> Trajectory:
+    def advance_recorded(self, n_steps: int, stop_when_settled=None, stop_on: str = "any",
+                         stop_from_step: int = 0) -> Trajectory:
         """As :meth:`advance`, returning the :class:`Trajectory` at every instant reached."""
-        n, mask, mode = self._advance_args(n_steps, stop_when_settled, stop_on)
+        n, mask, mode, first = self._advance_args(n_steps, stop_when_settled, stop_on, stop_from_step)
         rec = np.zeros((n + 1, self.n_satellites, K.N_REC))
         k_start = self._k
-        steps = self._run(n, mask, mode, rec)
+        steps = self._run(n, mask, mode, first, rec)
         rec = rec[: steps + 1]
         t = self._t0 + (k_start + np.arange(steps + 1)) * self.config.control_period_s
         return Trajectory.from_record(t, rec)
@@ -417,16 +419,18 @@ class AttitudeSim:
             raise ValueError(f"duration_s = {d} s is not a multiple of the control period {tc} s")
         return self.advance(int(n), stop_when_settled, stop_on)
 
-    def _advance_args(self, n_steps, stop_when_settled, stop_on):
+    def _advance_args(self, n_steps, stop_when_settled, stop_on, stop_from_step):
         if isinstance(n_steps, bool) or not isinstance(n_steps, (numbers.Integral, np.integer)) or n_steps < 0:
             raise ValueError(f"n_steps must be an int >= 0, got {n_steps!r}")
         if stop_on not in ("any", "all"):
             raise ValueError(f"stop_on must be 'any' or 'all', got {stop_on!r}")
+        if stop_from_step not in (0, 1) or isinstance(stop_from_step, bool):
+            raise ValueError(f"stop_from_step must be 0 (test the start instant too) or 1, got {stop_from_step!r}")
         if stop_when_settled is None:
-            return int(n_steps), self._no_stop, 0
+            return int(n_steps), self._no_stop, 0, 0
         mask = np.zeros(self.n_satellites, dtype=np.bool_)
         mask[self._select(stop_when_settled)] = True
-        return int(n_steps), mask, (1 if stop_on == "any" else 2)
+        return int(n_steps), mask, (1 if stop_on == "any" else 2), int(stop_from_step)
 
     def _check_horizon(self, n: int) -> None:
         if self._k + n <= self._k_last_ephemeris or not self._any_two_axis:
@@ -438,7 +442,7 @@ class AttitudeSim:
                 f"ephemeris ({self.ephemeris.duration_s} s) that nadir and target pointing need"
             )
 
-    def _run(self, n: int, stop_mask, stop_mode: int, rec) -> int:
+    def _run(self, n: int, stop_mask, stop_mode: int, stop_from: int, rec) -> int:
         if self._failed is not None:
             raise RuntimeError(f"the simulation diverged earlier ({self._failed}); call reset() first")
         self._check_horizon(n)
@@ -448,10 +452,10 @@ class AttitudeSim:
                 self._mj_step_address, self._m_address, self._d_address, nsub, self._qpos, self._qvel, self._ctrl,
                 self._t0, self._k, self.config.control_period_s, self.theta0_rad, self._eph, self._eph_step_s,
                 n, self._modes, self._target_ecef, self._hold_sigma, self._z, self._z_new, self._out,
-                self._params, stop_mask, stop_mode, rec,
+                self._params, stop_mask, stop_mode, stop_from, rec,
             )  # fmt: skip
         else:
-            steps, status = self._python_loop(n, nsub, stop_mask, stop_mode, rec)
+            steps, status = self._python_loop(n, nsub, stop_mask, stop_mode, stop_from, rec)
         self._k += int(steps)
         self.data.time = self.t_s
         self._fresh = status == 0
@@ -465,7 +469,7 @@ class AttitudeSim:
             )
         return int(steps)
 
-    def _python_loop(self, n, nsub, stop_mask, stop_mode, rec):
+    def _python_loop(self, n, nsub, stop_mask, stop_mode, stop_from, rec):
         """The stepping loop of :func:`_kernels.advance_loop` in Python around ``mujoco.mj_step``
         (back-end ``numba-pyloop``), the same compiled evaluation at each instant."""
         qpos, qvel, ctrl = self._qpos, self._qvel, self._ctrl
@@ -482,7 +486,7 @@ class AttitudeSim:
                 return steps, status
             if rec.shape[0] > 0:
                 K.record(rec, k, qpos, qvel, out)
-            if k == n or K.stop_met(out, stop_mask, stop_mode):
+            if k == n or (k >= stop_from and K.stop_met(out, stop_mask, stop_mode)):
                 break
             z[:] = z_new
             mujoco.mj_step(self.model, self.data, nstep=nsub)
@@ -491,7 +495,7 @@ class AttitudeSim:
 
     def _refresh(self) -> None:
         if not self._fresh:
-            self._run(0, self._no_stop, 0, self._no_rec)
+            self._run(0, self._no_stop, 0, 0, self._no_rec)
 
     # ------------------------------------------------------------------ accessors (copies)
     @property

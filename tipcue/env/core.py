@@ -23,11 +23,14 @@ instant (one slice assignment); a satellite's upcoming list takes the targets th
 it last observed when it next observes (the list is only read then), minus those it has imaged or
 heard imaged. First-reveal times are the appearance times (no scanner: ``first_scanner`` is -1).
 
-``run()`` advances until at least one action ends (or the episode is over) and returns; only the
-satellites whose action ended must decide. Within one instant, events are processed in this order:
-images (with the reward ledger: same-instant first images split), scan recording, scan
-completions, window-closed failures, masked-action ends, the communication broadcast (then
-imaging satellites that heard their target was imaged give up), the end of the episode.
+Each satellite's current action is a row of the :class:`tipcue.env.actions.ActionTable` (kind,
+start, phase instants, image window and target). ``run()`` advances until at least one action ends
+(or the episode is over) and returns; only the satellites whose action ended must decide. Within
+one instant, :meth:`TipCueSimulation._process_instant` calls its handlers in this order:
+``_take_images`` (with the reward ledger: same-instant first images split),
+``_record_scan_instants``, ``_complete_scans``, ``_fail_closed_windows``, ``_end_masked``, on
+broadcast instants ``_broadcast`` then ``_give_up_imaged_targets`` (imaging satellites that heard
+their target was imaged), and at the last instant ``_finish``.
 """
 
 from __future__ import annotations
@@ -49,12 +52,12 @@ from ..mission.upcoming import UpcomingTargets
 from ..orbit import Ephemeris, earth_rotation_angle_rad, random_epoch_utc
 from ..orbit.constants import OMEGA_EARTH_RAD_S, R_EARTH_M
 from ..orbit.frames import eci_to_ecef, hill_angular_velocity_eci, hill_dcm
+from .actions import ActionKind, ActionTable, ScanPhases
 from .config import EnvConfig, control_steps
 from .events import EventLog
 from .observation import PLUS_EPISODE_SCALE_S, PLUS_TIME_CAP_S, TIME_SCALE_S, ObsLayout, build_observations
 
-IDLE, SCAN, IMAGE, MASKED = 0, 1, 2, 3
-_NEVER = np.iinfo(np.int64).max
+IDLE, SCAN, IMAGE, MASKED = ActionKind.IDLE, ActionKind.SCAN, ActionKind.IMAGE, ActionKind.MASKED
 #: Plus observation: every this many scanned instants one ground point is kept for coverage_age
 #: (10 s of ground track is 70 km, against the 500 km scan radius).
 _COVERAGE_POINT_STRIDE = 10
@@ -79,9 +82,11 @@ class TipCueSimulation:
         self.episode_s = float(config.episode_orbits * self.constellation.period_s[0])
         self.k_final = int(math.floor(self.episode_s / tc + 1e-9))
 
-        self._k_warmup = control_steps(config.scan_warmup_s, tc, "scan_warmup_s")
-        self._k_active = control_steps(config.scan_active_s, tc, "scan_active_s")
-        self._k_processing = control_steps(config.scan_processing_s, tc, "scan_processing_s")
+        self.scan_phases = ScanPhases(
+            warmup_k=control_steps(config.scan_warmup_s, tc, "scan_warmup_s"),
+            active_k=control_steps(config.scan_active_s, tc, "scan_active_s"),
+            processing_k=control_steps(config.scan_processing_s, tc, "scan_processing_s"),
+        )
         self._k_comm = control_steps(config.comm_period_s, tc, "comm_period_s") if config.comm != "none" else 0
         self._scan_tol_mrp = math.tan(math.radians(config.scan_nadir_tolerance_deg) / 4.0)
         self._base_constellation = self.constellation
@@ -148,14 +153,7 @@ class TipCueSimulation:
             sigma, omega = self._nadir_tracking_state()
         self.attitude.reset(sigma, omega, wheels)
         self.k = 0
-        self.kind = np.full(n, IDLE, dtype=np.int8)
-        self.k_start = np.zeros(n, dtype=np.int64)
-        self.k_end = np.full(n, _NEVER, dtype=np.int64)  # scan end / masked end
-        self.k_open = np.full(n, _NEVER, dtype=np.int64)  # image: first valid instant
-        self.k_last = np.full(n, -1, dtype=np.int64)  # image: last valid instant
-        # The instants at which each satellite's current action changes phase or ends.
-        self.k_events = np.full((n, 3), _NEVER, dtype=np.int64)
-        self.image_target = np.full(n, -1, dtype=np.intp)
+        self.actions = ActionTable(n, self.scan_phases)
         self.last_decision_k = np.zeros(n, dtype=np.int64)
         self.deciding = np.ones(n, dtype=bool)
         self.truncated = False
@@ -287,83 +285,69 @@ class TipCueSimulation:
     # ------------------------------------------------------------------ actions
     def apply(self, sat: int, action: int) -> None:
         """Start ``action`` for deciding satellite ``sat`` at the current instant."""
-        k = self.k
+        k, t = self.k, self.t_s
         self.deciding[sat] = False
         self.last_decision_k[sat] = k
-        self.k_start[sat] = k
-        self.k_end[sat] = _NEVER
-        self.k_open[sat] = _NEVER
-        self.k_last[sat] = -1
-        self.image_target[sat] = -1
-        ev = self.k_events[sat]
-        ev[:] = _NEVER
         if action == self.n_obs:
-            self.kind[sat] = SCAN
-            self.k_end[sat] = k + self._k_warmup + self._k_active + self._k_processing
-            ev[0], ev[1], ev[2] = k + self._k_warmup, k + self._k_warmup + self._k_active, self.k_end[sat]
+            self.actions.start_scan(sat, k)
             self._scan_instants[sat] = []
             self.attitude.point_nadir([sat])
-            self.log.decision(self.t_s, sat, action, -1)
+            self.log.decision(t, sat, action, -1)
             return
         row = self._obs_rows[sat, action]
         if row < 0:
-            self.kind[sat] = MASKED
-            self.k_end[sat] = k + 1
-            ev[0] = k + 1
-            self.log.decision(self.t_s, sat, action, -1)
-            self.log.failure(self.t_s, sat, -1, "masked")
+            self.actions.start_masked(sat, k)
+            self.log.decision(t, sat, action, -1)
+            self.log.failure(t, sat, -1, "masked")
             return
         tc = self.control_period_s
         target = int(self.windows.target[row])
-        self.kind[sat] = IMAGE
-        self.image_target[sat] = target
-        self.k_open[sat] = max(k + 1, int(math.ceil(self.windows.t_open_s[row] / tc - 1e-9)))
-        self.k_last[sat] = int(math.floor(self.windows.t_close_s[row] / tc + 1e-9))
-        ev[0], ev[1] = self.k_open[sat], self.k_last[sat] + 1
+        k_open = max(k + 1, int(math.ceil(self.windows.t_open_s[row] / tc - 1e-9)))
+        k_last = int(math.floor(self.windows.t_close_s[row] / tc + 1e-9))
+        self.actions.start_image(sat, k, target, k_open, k_last)
         self.attitude.point_at([sat], self.targets.r_ecef_m[target][None])
-        self.log.decision(self.t_s, sat, action, target)
+        self.log.decision(t, sat, action, target)
 
     # ------------------------------------------------------------------ the event loop
     def _next_event(self) -> int:
-        """The next instant after now at which something is scheduled to happen."""
+        """The next instant after now at which something is scheduled to happen: a phase change or
+        end of an action, a broadcast, a frame, the end of the episode."""
         k = self.k
-        ev = self.k_events
-        nxt = min(int(np.where(ev > k, ev, _NEVER).min()), self.k_final)
+        nxt = min(self.actions.next_event_after(k), self.k_final)
         if self._k_comm:
             nxt = min(nxt, (k // self._k_comm + 1) * self._k_comm)
+        if self.frame_period_k:
+            nxt = min(nxt, (k // self.frame_period_k + 1) * self.frame_period_k)
         return nxt
 
     def run(self) -> np.ndarray:
-        """Advance until at least one action ends (or the episode ends); returns rewards [S]."""
+        """Advance until at least one action ends (or the episode ends); returns rewards [S].
+
+        Between two scheduled instants the attitude is stepped in one call, stopping early at the
+        first instant at which a satellite waiting in its image window is settled; the scan
+        instants in between are read from that call's record. Each instant reached is processed by
+        :meth:`_process_instant`.
+        """
         if self.truncated:
             raise RuntimeError("the episode is over: call reset()")
         if self.deciding.any():
             raise RuntimeError(f"satellites {np.flatnonzero(self.deciding).tolist()} must be given an action first")
         rewards = np.zeros(self.n_satellites)
         while True:
-            k_next = self._next_event()
-            if self.frame_period_k:
-                k_next = min(k_next, (self.k // self.frame_period_k + 1) * self.frame_period_k)
             k1 = self.k + 1
-            watch = (self.kind == IMAGE) & (self.k_open <= k1) & (self.k_last >= k1)
-            active = self._active_scanners(k1)
+            n = self._next_event() - self.k
+            watch = self.actions.imaging_window_open(k1)
             stop = np.flatnonzero(watch) if watch.any() else None
-            n = k_next - self.k
+            active = self.actions.scan_active(k1)
+            # The stop test starts at k + 1: at the current (processed) instant a satellite that just
+            # started an image action may already be settled on its target, but it can only image
+            # from the next one on.
             if active.any() and n > 1:
-                traj = self.attitude.advance_recorded(n, stop_when_settled=stop)
+                traj = self.attitude.advance_recorded(n, stop_when_settled=stop, stop_from_step=1)
                 steps = traj.steps_run
-                if steps > 1:
-                    ok = traj.attitude_error_norm[1:steps] <= self._scan_tol_mrp  # [steps - 1, S]
-                    for s in np.flatnonzero(active):
-                        kk = self.k + 1 + np.flatnonzero(ok[:, s])
-                        if kk.size:
-                            self._scan_instants[s].append(kk)
+                self._record_scan_instants(self.k + 1, traj.attitude_error_norm[1:steps], active)
             else:
-                steps = self.attitude.advance(n, stop_when_settled=stop)
-            if steps == 0:
-                # A satellite that just started an image action is already settled on its target at
-                # this (processed) instant; its first chance to image is the next one.
-                steps = self.attitude.advance(1)
+                steps = self.attitude.advance(n, stop_when_settled=stop, stop_from_step=1)
             self.k += steps
             stop = self._process_instant(rewards)
             if self.frame_period_k and self.k % self.frame_period_k == 0:
@@ -371,88 +355,113 @@ class TipCueSimulation:
             if stop:
                 return rewards
 
-    def _active_scanners(self, k: int) -> np.ndarray:
-        ks = self.k_start
-        return (self.kind == SCAN) & (ks + self._k_warmup <= k) & (k < ks + self._k_warmup + self._k_active)
-
     def _end_action(self, sats) -> None:
-        self.kind[sats] = IDLE
+        self.actions.end(sats)
         self.deciding[sats] = True
-        self.k_events[sats] = _NEVER
 
     def _process_instant(self, rewards: np.ndarray) -> bool:
-        """All events at the current instant; True when some satellite must decide (or the episode ended)."""
+        """All events at the current instant, in this order; True when some satellite must decide
+        (or the episode ended)."""
         k, t = self.k, self.t_s
-        kn = self.knowledge
-        kind = self.kind
         if self._oracle:
             self._oracle_reveal()
-        is_img = kind == IMAGE
-        is_scan = kind == SCAN
-        # Images.
-        img = is_img & (self.k_open <= k) & (self.k_last >= k)
-        if img.any():
-            img &= self.attitude.settled
-            if img.any():
-                sats = np.flatnonzero(img)
-                targets = self.image_target[sats]
-                paid, first = self.ledger.record(t, targets)
-                for s, j, r, f in zip(sats.tolist(), targets.tolist(), paid.tolist(), first.tolist()):
-                    rewards[s] += r
-                    kn.learn_imaged(s, [j])
-                    self.upcoming.remove(s, [j])
-                    if f and self.first_imager[j] < 0:
-                        self.first_imager[j] = s
-                    self.log.image(t, s, j, r, f)
-                self._end_action(sats)
-                is_img &= ~img
-        if is_scan.any():
-            # Scan recording and completions.
-            active = self._active_scanners(k)
-            if active.any():
-                active &= self.attitude.attitude_error_norm <= self._scan_tol_mrp
-                for s in np.flatnonzero(active).tolist():
-                    self._scan_instants[s].append(np.array([k]))
-            done = is_scan & (self.k_end == k)
-            if done.any():
-                for s in np.flatnonzero(done).tolist():
-                    self._complete_scan(s)
-                self._end_action(done)
-        if is_img.any():
-            # Window closed before the image.
-            closed = is_img & (self.k_last < k)
-            if closed.any():
-                for s in np.flatnonzero(closed).tolist():
-                    self.log.failure(t, s, int(self.image_target[s]), "window_closed")
-                self._end_action(closed)
-        masked = (kind == MASKED) & (self.k_end <= k)
-        if masked.any():
-            self._end_action(masked)
-        # Communication.
+        self._take_images(k, t, rewards)
+        active = self.actions.scan_active(k)
+        if active.any():
+            self._record_scan_instants(k, self.attitude.attitude_error_norm[None], active)
+        self._complete_scans(k)
+        self._fail_closed_windows(k, t)
+        self._end_masked(k)
         if self._k_comm and k > 0 and k % self._k_comm == 0:
-            r_eci = self.ephemeris.at(t)[0] if self.config.comm == "range" else None
-            new_known, new_imaged = kn.broadcast(r_eci)
-            for s in range(self.n_satellites):
-                if new_imaged[s].size:
-                    self.upcoming.remove(s, new_imaged[s])
-                if new_known[s].size:
-                    self.upcoming.add(s, new_known[s], t)
-            imaging = np.flatnonzero(self.kind == IMAGE)
-            if imaging.size:
-                gave_up = imaging[kn.imaged[imaging, self.image_target[imaging]]]
-                for s in gave_up.tolist():
-                    self.log.failure(t, s, int(self.image_target[s]), "already_imaged")
-                if gave_up.size:
-                    self._end_action(gave_up)
+            self._broadcast(t)
+            self._give_up_imaged_targets(t)
         if k >= self.k_final:
-            self.truncated = True
-            self.log.finish(t, self.kind == SCAN, self.k_start * self.control_period_s)
+            self._finish(t)
             return True
         return bool(self.deciding.any())
 
+    # ------------------------------------------------------------------ the instant's handlers
+    def _take_images(self, k: int, t: float, rewards: np.ndarray) -> None:
+        """Satellites in their target's window and settled take the image (the ledger splits the
+        reward of same-instant first images)."""
+        img = self.actions.imaging_window_open(k)
+        if not img.any():
+            return
+        img &= self.attitude.settled
+        if not img.any():
+            return
+        kn = self.knowledge
+        sats = np.flatnonzero(img)
+        targets = self.actions.target[sats]
+        paid, first = self.ledger.record(t, targets)
+        for s, j, r, f in zip(sats.tolist(), targets.tolist(), paid.tolist(), first.tolist()):
+            rewards[s] += r
+            kn.learn_imaged(s, [j])
+            self.upcoming.remove(s, [j])
+            if f and self.first_imager[j] < 0:
+                self.first_imager[j] = s
+            self.log.image(t, s, j, r, f)
+        self._end_action(sats)
+
+    def _record_scan_instants(self, k_first: int, error_norm: np.ndarray, active: np.ndarray) -> None:
+        """Of the instants ``k_first, k_first + 1, ...`` (rows of ``error_norm [m, S]``), those at which
+        an ``active`` scanner's boresight is on nadir (within the scan tolerance) are scanned instants."""
+        if error_norm.shape[0] == 0:
+            return
+        on_nadir = error_norm <= self._scan_tol_mrp  # [m, S]
+        for s in np.flatnonzero(active).tolist():
+            kk = k_first + np.flatnonzero(on_nadir[:, s])
+            if kk.size:
+                self._scan_instants[s].append(kk)
+
+    def _complete_scans(self, k: int) -> None:
+        done = self.actions.scans_ending(k)
+        if done.any():
+            for s in np.flatnonzero(done).tolist():
+                self._complete_scan(s)
+            self._end_action(done)
+
+    def _fail_closed_windows(self, k: int, t: float) -> None:
+        closed = self.actions.windows_closed(k)
+        if closed.any():
+            for s in np.flatnonzero(closed).tolist():
+                self.log.failure(t, s, int(self.actions.target[s]), "window_closed")
+            self._end_action(closed)
+
+    def _end_masked(self, k: int) -> None:
+        masked = self.actions.masked_ending(k)
+        if masked.any():
+            self._end_action(masked)
+
+    def _broadcast(self, t: float) -> None:
+        """Communication: every satellite's known and imaged sets are shared (``comm="range"``: within
+        range); upcoming lists take the news."""
+        r_eci = self.ephemeris.at(t)[0] if self.config.comm == "range" else None
+        new_known, new_imaged = self.knowledge.broadcast(r_eci)
+        for s in range(self.n_satellites):
+            if new_imaged[s].size:
+                self.upcoming.remove(s, new_imaged[s])
+            if new_known[s].size:
+                self.upcoming.add(s, new_known[s], t)
+
+    def _give_up_imaged_targets(self, t: float) -> None:
+        """Imaging satellites that now know their target was imaged give up (unpaid)."""
+        imaging = np.flatnonzero(self.actions.kind == IMAGE)
+        if imaging.size:
+            gave_up = imaging[self.knowledge.imaged[imaging, self.actions.target[imaging]]]
+            for s in gave_up.tolist():
+                self.log.failure(t, s, int(self.actions.target[s]), "already_imaged")
+            if gave_up.size:
+                self._end_action(gave_up)
+
+    def _finish(self, t: float) -> None:
+        """The end of the episode (truncation): running scans are logged as incomplete."""
+        self.truncated = True
+        self.log.finish(t, self.actions.kind == SCAN, self.actions.k_start * self.control_period_s)
+
     def _complete_scan(self, s: int) -> None:
         t = self.t_s
-        t_start = self.k_start[s] * self.control_period_s
+        t_start = self.actions.k_start[s] * self.control_period_s
         parts = self._scan_instants[s]
         ks = np.unique(np.concatenate(parts)) if parts else np.zeros(0, dtype=np.int64)
         revealed = np.zeros(0, dtype=np.intp)

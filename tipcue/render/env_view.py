@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from tipcue.env.core import IMAGE, SCAN
+from tipcue.env.actions import ActionKind
 from tipcue.orbit.constants import OMEGA_EARTH_RAD_S
 
 from . import scene as _scene
@@ -64,17 +64,18 @@ def scene_state(env_or_sim, qpos: np.ndarray) -> _scene.SceneState:
     t = sim.t_s
     r, v = sim.ephemeris.at(t)
     n = sim.n_satellites
-    kind = np.asarray(sim.kind)
-    activity = np.where(kind == SCAN, _scene.SCAN, np.where(kind == IMAGE, _scene.IMAGE, _scene.IDLE))
-    image_target = np.where(kind == IMAGE, np.asarray(sim.image_target), -1).astype(np.intp)
+    actions = sim.actions
+    kind = np.asarray(actions.kind)
+    # The renderer's activity codes are ActionKind's; a masked action shows as idle.
+    activity = np.where(kind == ActionKind.MASKED, _scene.IDLE, kind).astype(np.int8)
+    image_target = np.where(kind == ActionKind.IMAGE, np.asarray(actions.target), -1).astype(np.intp)
     imaging = np.zeros(n, dtype=bool)
     for s, j in images_now(sim).items():
         imaging[s] = True
         image_target[s] = j
         activity[s] = _scene.IMAGE
     cfg = sim.config
-    elapsed = t - np.asarray(sim.k_start) * sim.control_period_s
-    scanning = (kind == SCAN) & (elapsed >= cfg.scan_warmup_s) & (elapsed < cfg.scan_warmup_s + cfg.scan_active_s)
+    scanning = actions.scan_active(sim.k)
     return _scene.SceneState(
         t_s=t,
         theta_rad=sim.theta0_rad + OMEGA_EARTH_RAD_S * t,

@@ -31,6 +31,7 @@ import numpy as np
 
 from tipcue.assets import model_path
 from tipcue.attitude.model import check_layout
+from tipcue.env.actions import ActionKind
 from tipcue.orbit.constants import R_EARTH_M
 from tipcue.orbit.frames import cross
 
@@ -45,8 +46,8 @@ EARTH_MESH_SLICES = 120
 
 # Target status codes (SceneState.target_status).
 UNSEEN, UNKNOWN, KNOWN, IMAGED = -1, 0, 1, 2
-# Satellite activity codes (SceneState.activity).
-IDLE, SCAN, IMAGE = 0, 1, 2
+# Satellite activity codes (SceneState.activity): the env's action kinds.
+IDLE, SCAN, IMAGE = int(ActionKind.IDLE), int(ActionKind.SCAN), int(ActionKind.IMAGE)
 
 #: Colours (RGBA).
 COLOR_UNKNOWN = (0.55, 0.55, 0.55, 1.0)
