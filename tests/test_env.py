@@ -38,6 +38,26 @@ def _run_episode(env, policy, seed):
     return trace, infos
 
 
+def test_the_episode_loop_plays_as_a_plain_loop():
+    """tipcue.env.loop.play_episode against this file's plain loop: same steps, decisions, summed
+    rewards and end time; stop_at_t_s stops at the first step that reaches the time."""
+    from tipcue.env.loop import play_episode
+
+    cfg = dict(n_satellites=3, episode_orbits=0.3, target_rate_per_hour=900.0)
+    trace, infos = _run_episode(tipcue.parallel_env(**cfg), RandomPolicy(seed=2), seed=3)
+    played = play_episode(tipcue.parallel_env(**cfg), RandomPolicy(seed=2), seed=3)
+    assert played.finished and not played.terminated and played.n_agents == 3
+    assert played.steps == len(trace)
+    assert played.decisions == sum(len(actions) for actions, *_ in trace)
+    assert played.reward == sum(sum(rew.values()) for _, rew, *_ in trace)
+    assert played.t_s == max(i["t"] for i in infos.values())
+    half = 0.5 * played.t_s
+    part = play_episode(tipcue.parallel_env(**cfg), RandomPolicy(seed=2), seed=3, stop_at_t_s=half)
+    times = [max(t for *_, t in step[2].values()) for step in trace]
+    first = next(i for i, t in enumerate(times) if t >= half)
+    assert not part.finished and part.steps == first + 1 and part.t_s == times[first]
+
+
 # ----------------------------------------------------------------------------- API conformance
 def test_pettingzoo_parallel_api():
     env = tipcue.parallel_env(n_satellites=3, episode_orbits=0.3, target_rate_per_hour=800.0, seed=1)

@@ -3,46 +3,37 @@
 from __future__ import annotations
 
 import json
-import time
 from pathlib import Path
 
 import numpy as np
 
 from .env import EnvConfig, TipCueParallelEnv
+from .env.loop import play_episode
 
 
 def run_episode(env: TipCueParallelEnv, policy, seed: int | None = None, progress: bool = False) -> dict:
-    """Play one episode with ``policy(obs [M, D], info) -> actions [M]`` for the deciding satellites.
+    """Play one episode with ``policy(obs [M, D], info) -> actions [M]`` for the deciding satellites
+    (:func:`tipcue.env.loop.play_episode`).
 
     Returns the episode metrics plus wall-clock figures (``wall_s``, ``reset_wall_s``, ``steps``).
     """
-    t0 = time.perf_counter()
-    obs, infos = env.reset(seed=seed)
-    t_reset = time.perf_counter() - t0
     bar = None
+    last_t = [0.0]
+
+    def advance_bar(infos):
+        t = infos[env.possible_agents[0]]["t"]
+        bar.update(round(t - last_t[0]))
+        last_t[0] = t
+
     if progress:
         from tqdm import tqdm
 
         bar = tqdm(total=round(env.sim.k_final * env.sim.control_period_s), unit="sim s", desc="episode", leave=False)
-    steps = 0
-    last_t = 0.0
-    while env.agents:
-        need = [a for a in env.agents if infos[a]["needs_action"]]
-        actions = {}
-        if need:
-            acts = policy(np.stack([obs[a]["observation"] for a in need]),
-                          {"action_mask": np.stack([obs[a]["action_mask"] for a in need])})
-            actions = dict(zip(need, (int(x) for x in acts)))
-        obs, rew, term, trunc, infos = env.step(actions)
-        steps += 1
-        if bar is not None:
-            t = infos[env.possible_agents[0]]["t"]
-            bar.update(round(t - last_t))
-            last_t = t
+    played = play_episode(env, policy, seed, on_step=advance_bar if bar is not None else None)
     if bar is not None:
         bar.close()
     metrics = env.metrics()
-    metrics.update(wall_s=time.perf_counter() - t0, reset_wall_s=t_reset, steps=steps)
+    metrics.update(wall_s=played.wall_s, reset_wall_s=played.reset_wall_s, steps=played.steps)
     return metrics
 
 

@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from ..env import TipCueParallelEnv
+from ..env.loop import play_episode
 from ..policies import config_for, make_policy
 from .grid import Cell, Grid
 
@@ -167,19 +168,8 @@ def run_cell(cell: Cell, reuse: EnvReuse | None = None) -> tuple[dict, dict]:
     else:
         (env, construct_s), reused = _new_env(config), False
     timed = TimedPolicy(policy, config.n_obs_targets + 1)
-    t0 = time.perf_counter()
-    obs, infos = env.reset(seed=cell.seed)
-    t_reset = time.perf_counter() - t0
-    agents = env.possible_agents
-    while env.agents:
-        need = [a for a in agents if infos[a]["needs_action"]]
-        actions = {}
-        if need:
-            acts = timed(np.stack([obs[a]["observation"] for a in need]),
-                         {"action_mask": np.stack([obs[a]["action_mask"] for a in need])})
-            actions = dict(zip(need, acts.tolist()))
-        obs, _, _, _, infos = env.step(actions)
-    wall = time.perf_counter() - t0
+    played = play_episode(env, timed, cell.seed)
+    wall, t_reset = played.wall_s, played.reset_wall_s
     metrics = env.metrics()
     row, details = _row_from_metrics(cell, metrics, config.knowledge)
     row.update(

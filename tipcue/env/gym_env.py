@@ -9,6 +9,7 @@ import numpy as np
 from gymnasium import spaces
 
 from .config import EnvConfig
+from .loop import decide
 from .parallel import TipCueParallelEnv, agent_name
 
 
@@ -88,13 +89,8 @@ class TipCueGymEnv(gymnasium.Env):
 
     # ------------------------------------------------------------------ helpers
     def _peer_actions(self) -> dict:
-        need = [a for a in self.parallel.possible_agents if a != self._agent and self._infos[a]["needs_action"]]
-        if not need:
-            return {}
-        obs = np.stack([self._obs[a]["observation"] for a in need])
-        mask = np.stack([self._obs[a]["action_mask"] for a in need])
-        acts = np.asarray(self.peer_policy(obs, {"action_mask": mask}))
-        return {a: int(x) for a, x in zip(need, acts)}
+        peers = [a for a in self.parallel.possible_agents if a != self._agent]
+        return decide(self.peer_policy, self._obs, self._infos, peers)
 
     def _advance_peers(self):
         """Step with peers' actions until the learner must decide; returns (learner reward, done)."""

@@ -5,27 +5,18 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-import numpy as np
-
 WHATS = ("all", "slew", "figure")
 
 
 def play_episode(config, policy: str = "greedy", seed: int = 0, orbits: float = 1.0):
     """An environment after ``orbits`` orbits of ``policy`` (its simulation is what the figure shows)."""
     import tipcue
+    from tipcue.env.loop import play_episode as play
     from tipcue.policies import make_policy
 
     env = tipcue.parallel_env(config)
     pol = make_policy(policy, config.n_obs_targets, seed=seed)
-    obs, infos = env.reset(seed=seed)
-    t_stop = orbits * float(env.sim.constellation.period_s[0])
-    while env.agents and env.sim.t_s < t_stop:
-        deciding = [a for a in env.agents if infos[a]["needs_action"]]
-        acts = pol(
-            np.stack([obs[a]["observation"] for a in deciding]),
-            {"action_mask": np.stack([obs[a]["action_mask"] for a in deciding])},
-        )
-        obs, _, _, _, infos = env.step(dict(zip(deciding, np.asarray(acts).tolist())))
+    play(env, pol, seed, stop_at_t_s=orbits * float(env.sim.constellation.period_s[0]))
     return env
 
 
