@@ -1,6 +1,7 @@
 """The environment: API conformance, async contract, determinism, errors, and the mission physics
 (scan, image, communication, reward conservation) against brute-force references."""
 
+import json
 import math
 
 import gymnasium
@@ -122,6 +123,12 @@ def test_episode_truncates_every_agent_with_metrics():
     assert all(not i["needs_action"] for i in infos.values())
     m = env.metrics()
     assert m["t_s"] == pytest.approx(env.sim.k_final * 1.0)
+    # One typed definition, read as attributes or as a mapping; its dict survives JSON exactly.
+    assert m.total_reward == m["total_reward"] and dict(m) == m.as_dict() == m and len(m) == len(m.as_dict())
+    assert json.loads(json.dumps(m.as_dict())) == m.as_dict()
+    assert m.decisions == len(env.event_log.decisions) and sum(m.failed_actions.values()) == len(env.event_log.failures)
+    with pytest.raises(KeyError):
+        m["no_such_metric"]
     # The final infos have the same numeric keys as every other step (no nested dicts).
     assert all(set(i) == {"needs_action", "dt", "t"} for i in infos.values())
     with pytest.raises(RuntimeError, match="reset"):

@@ -9,6 +9,7 @@ import numpy as np
 
 from .env import EnvConfig, TipCueParallelEnv
 from .env.loop import play_episode
+from .env.metrics import EpisodeMetrics
 
 
 def run_episode(env: TipCueParallelEnv, policy, seed: int | None = None, progress: bool = False) -> dict:
@@ -32,23 +33,12 @@ def run_episode(env: TipCueParallelEnv, policy, seed: int | None = None, progres
     played = play_episode(env, policy, seed, on_step=advance_bar if bar is not None else None)
     if bar is not None:
         bar.close()
-    metrics = env.metrics()
-    metrics.update(wall_s=played.wall_s, reset_wall_s=played.reset_wall_s, steps=played.steps)
-    return metrics
+    return {**env.metrics().as_dict(), "wall_s": played.wall_s, "reset_wall_s": played.reset_wall_s,
+            "steps": played.steps}
 
 
-SUMMARY_KEYS = (
-    ("known_pct", "K%", "{:.1f}"),
-    ("imaged_pct", "I%", "{:.1f}"),
-    ("imaged_per_known_pct", "I/K %", "{:.1f}"),
-    ("scan_fraction", "scan fraction", "{:.3f}"),
-    ("total_reward", "sum of rewards", "{:.2f}"),
-    ("reward_per_sat_rate", "reward / (S x rate)", "{:.4f}"),
-    ("unique_images", "unique images", "{}"),
-    ("total_images", "total images", "{}"),
-    ("decisions", "decisions", "{}"),
-    ("n_targets_with_opportunity", "targets with an opportunity", "{}"),
-)
+#: (metric, label, format) of the summary: the labelled fields of EpisodeMetrics.
+SUMMARY_KEYS = EpisodeMetrics.summary_lines()
 
 
 def format_summary(metrics: dict) -> str:

@@ -29,7 +29,9 @@ from pathlib import Path
 import numpy as np
 
 from ..env import TipCueParallelEnv
+from ..env.events import FAILURE_REASONS
 from ..env.loop import play_episode
+from ..env.metrics import EpisodeMetrics
 from ..policies import config_for, make_policy
 from .grid import Cell, Grid
 
@@ -38,14 +40,14 @@ DETAILS_DIR = "details"
 SCHEMA_VERSION = 1
 
 KEY_COLUMNS = ("cell_id", "policy", "constellation", "n_satellites", "rate", "comm", "seed", "episode_orbits")
-#: Episode metrics: a function of the cell alone (identical when the cell is rerun).
+#: Columns computed here from the imaged targets' details (scanner, imager, delay).
+DERIVED_COLUMNS = ("n_imaged_with_scanner", "share_imager_is_scanner", "share_followers_1_3", "delay_median_s")
+#: Episode metrics: a function of the cell alone (identical when the cell is rerun): the knowledge
+#: model, then :class:`tipcue.env.metrics.EpisodeMetrics`' scalars, a count per failure reason,
+#: the derived columns and its per-satellite lists.
 METRIC_COLUMNS = (
-    "knowledge", "t_s", "target_rate_per_hour", "n_targets", "n_targets_with_opportunity",
-    "known_pct", "imaged_pct", "imaged_per_known_pct", "scan_fraction", "total_reward", "reward_per_sat_rate",
-    "unique_images", "total_images", "decisions", "scans",
-    "failed_masked", "failed_window_closed", "failed_already_imaged",
-    "n_imaged_with_scanner", "share_imager_is_scanner", "share_followers_1_3", "delay_median_s",
-    "images_per_satellite", "scan_fraction_per_satellite", "scan_fraction_per_orbit",
+    ("knowledge",) + EpisodeMetrics.names("scalar") + tuple(f"failed_{r}" for r in FAILURE_REASONS)
+    + DERIVED_COLUMNS + EpisodeMetrics.names("list")
 )
 #: Measurements of this run (not reproducible).
 TIMING_COLUMNS = (
@@ -53,10 +55,11 @@ TIMING_COLUMNS = (
     "decision_latency_us", "policy_call_latency_us", "sim_s_per_wall_s", "env_reused",
 )
 COLUMNS = KEY_COLUMNS + METRIC_COLUMNS + TIMING_COLUMNS + ("schema",)
-LIST_COLUMNS = ("images_per_satellite", "scan_fraction_per_satellite", "scan_fraction_per_orbit")
-INT_COLUMNS = ("n_satellites", "seed", "n_targets", "n_targets_with_opportunity", "unique_images", "total_images",
-               "decisions", "scans", "failed_masked", "failed_window_closed", "failed_already_imaged",
-               "n_imaged_with_scanner", "policy_calls", "schema")
+LIST_COLUMNS = EpisodeMetrics.names("list")
+INT_COLUMNS = (
+    ("n_satellites", "seed") + tuple(n for n in EpisodeMetrics.names("scalar") if EpisodeMetrics.field_type(n) is int)
+    + tuple(f"failed_{r}" for r in FAILURE_REASONS) + ("n_imaged_with_scanner", "policy_calls", "schema")
+)
 STR_COLUMNS = ("cell_id", "policy", "constellation", "comm", "knowledge")
 BOOL_COLUMNS = ("env_reused",)
 
@@ -103,26 +106,22 @@ def _row_from_metrics(cell: Cell, m: dict, knowledge: str) -> tuple[dict, dict]:
     n_ws = int(with_scanner.sum())
     share_self = float(np.mean(offs[with_scanner] == 0)) if n_ws else math.nan
     share_13 = float(np.mean((offs[with_scanner] >= 1) & (offs[with_scanner] <= 3))) if n_ws else math.nan
-    failed = m["failed_actions"]
     row = {
         "cell_id": cell.cell_id, "policy": cell.policy, "constellation": cell.constellation,
         "n_satellites": cell.n_satellites, "rate": cell.rate, "comm": cell.comm, "seed": cell.seed,
         "episode_orbits": cell.episode_orbits, "knowledge": knowledge,
-        "t_s": float(m["t_s"]), "target_rate_per_hour": float(m["target_rate_per_hour"]),
-        "n_targets": int(m["n_targets"]), "n_targets_with_opportunity": int(m["n_targets_with_opportunity"]),
-        "known_pct": float(m["known_pct"]), "imaged_pct": float(m["imaged_pct"]),
-        "imaged_per_known_pct": float(m["imaged_per_known_pct"]), "scan_fraction": float(m["scan_fraction"]),
-        "total_reward": float(m["total_reward"]), "reward_per_sat_rate": float(m["reward_per_sat_rate"]),
-        "unique_images": int(m["unique_images"]), "total_images": int(m["total_images"]),
-        "decisions": int(m["decisions"]), "scans": int(m["scans"]),
-        "failed_masked": int(failed["masked"]), "failed_window_closed": int(failed["window_closed"]),
-        "failed_already_imaged": int(failed["already_imaged"]),
+    }
+    for name in EpisodeMetrics.names("scalar"):
+        row[name] = EpisodeMetrics.field_type(name)(m[name])
+    for reason in FAILURE_REASONS:
+        row[f"failed_{reason}"] = int(m["failed_actions"][reason])
+    row.update({
         "n_imaged_with_scanner": n_ws, "share_imager_is_scanner": share_self, "share_followers_1_3": share_13,
         "delay_median_s": float(np.median(delays)) if delays.size else math.nan,
         "images_per_satellite": [int(x) for x in m["images_per_satellite"]],
         "scan_fraction_per_satellite": [float(x) for x in m["scan_fraction_per_satellite"]],
         "scan_fraction_per_orbit": [[float(x) for x in o] for o in m["scan_fraction_per_orbit"]],
-    }
+    })
     details = {
         "cell_id": cell.cell_id,
         "scan_to_image_delay_s": delays.tolist(),

@@ -2,12 +2,12 @@
 
 from .config import EnvConfig
 from .gym_env import TipCueGymEnv
-from .metrics import episode_metrics
+from .metrics import EpisodeMetrics, episode_metrics
 from .observation import ObsLayout
 from .parallel import TipCueParallelEnv, agent_name
 from .views import ObservationOnlyParallelEnv
 
 __all__ = [
-    "EnvConfig", "ObservationOnlyParallelEnv", "TipCueGymEnv", "TipCueParallelEnv", "ObsLayout", "agent_name",
+    "EnvConfig", "EpisodeMetrics", "ObservationOnlyParallelEnv", "TipCueGymEnv", "TipCueParallelEnv", "ObsLayout", "agent_name",
     "episode_metrics",
 ]

@@ -54,7 +54,7 @@ from ..orbit.constants import OMEGA_EARTH_RAD_S, R_EARTH_M
 from ..orbit.frames import eci_to_ecef, hill_angular_velocity_eci, hill_dcm
 from .actions import ActionKind, ActionTable, ScanPhases
 from .config import EnvConfig, control_steps
-from .events import EventLog
+from .events import FAILED_ALREADY_IMAGED, FAILED_MASKED, FAILED_WINDOW_CLOSED, EventLog
 from .observation import PLUS_EPISODE_SCALE_S, PLUS_TIME_CAP_S, TIME_SCALE_S, ObsLayout, build_observations
 
 IDLE, SCAN, IMAGE, MASKED = ActionKind.IDLE, ActionKind.SCAN, ActionKind.IMAGE, ActionKind.MASKED
@@ -298,7 +298,7 @@ class TipCueSimulation:
         if row < 0:
             self.actions.start_masked(sat, k)
             self.log.decision(t, sat, action, -1)
-            self.log.failure(t, sat, -1, "masked")
+            self.log.failure(t, sat, -1, FAILED_MASKED)
             return
         tc = self.control_period_s
         target = int(self.windows.target[row])
@@ -425,7 +425,7 @@ class TipCueSimulation:
         closed = self.actions.windows_closed(k)
         if closed.any():
             for s in np.flatnonzero(closed).tolist():
-                self.log.failure(t, s, int(self.actions.target[s]), "window_closed")
+                self.log.failure(t, s, int(self.actions.target[s]), FAILED_WINDOW_CLOSED)
             self._end_action(closed)
 
     def _end_masked(self, k: int) -> None:
@@ -450,7 +450,7 @@ class TipCueSimulation:
         if imaging.size:
             gave_up = imaging[self.knowledge.imaged[imaging, self.actions.target[imaging]]]
             for s in gave_up.tolist():
-                self.log.failure(t, s, int(self.actions.target[s]), "already_imaged")
+                self.log.failure(t, s, int(self.actions.target[s]), FAILED_ALREADY_IMAGED)
             if gave_up.size:
                 self._end_action(gave_up)
 

@@ -19,7 +19,10 @@ SCAN_DTYPE = np.dtype([
     ("t_start_s", "f8"), ("t_end_s", "f8"), ("sat", "i4"), ("scanned_instants", "i4"),
     ("revealed", "i4"), ("new", "i4"), ("complete", "?"),
 ])
+#: Why an action ended unpaid: a padded (masked) slot was chosen, the target's window closed before
+#: the image, or the satellite heard that the target was already imaged.
 FAILURE_REASONS = ("masked", "window_closed", "already_imaged")
+FAILED_MASKED, FAILED_WINDOW_CLOSED, FAILED_ALREADY_IMAGED = FAILURE_REASONS
 
 
 class EventLog:

@@ -67,7 +67,7 @@ class TipCueGymEnv(gymnasium.Env):
             reward += more
         obs_l, info_l = self._learner_view()
         if done:
-            info_l["episode_metrics"] = self.parallel.metrics()
+            info_l["episode_metrics"] = self.parallel.metrics().as_dict()
         return obs_l, reward, False, done, info_l
 
     def render(self):
@@ -79,7 +79,7 @@ class TipCueGymEnv(gymnasium.Env):
     def close(self):
         self.parallel.close()
 
-    def metrics(self) -> dict:
+    def metrics(self):
         """The episode's metrics so far (the whole constellation's; see ``TipCueParallelEnv.metrics``)."""
         return self.parallel.metrics()
 

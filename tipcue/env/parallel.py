@@ -12,7 +12,7 @@ from pettingzoo import ParallelEnv
 
 from .config import EnvConfig, control_steps
 from .core import TipCueSimulation
-from .metrics import episode_metrics
+from .metrics import EpisodeMetrics, episode_metrics
 
 
 def agent_name(index: int) -> str:
@@ -202,8 +202,9 @@ class TipCueParallelEnv(ParallelEnv):
             for i, a in enumerate(self.possible_agents)
         }
 
-    def metrics(self) -> dict:
-        """The episode's metrics so far (a dict; after the last step, the whole episode's)."""
+    def metrics(self) -> EpisodeMetrics:
+        """The episode's metrics so far (after the last step, the whole episode's): an
+        :class:`~tipcue.env.metrics.EpisodeMetrics`, readable as a mapping (``m["total_reward"]``)."""
         return episode_metrics(self.sim)
 
     @property
