@@ -507,7 +507,7 @@ class TipCueSimulation:
         n_now = int(self.targets.n_appeared_by(self.t_s))
         if n_now > self._n_revealed:
             new = slice(self._n_revealed, n_now)
-            self.knowledge.known[:, new] = True
+            self.knowledge.reveal_to_all(new)
             self.first_reveal_s[new] = self.targets.appear_time_s[new]
             self._n_revealed = n_now
 

@@ -52,6 +52,15 @@ class EventLog:
         for s in np.flatnonzero(scanning):
             self.scan(float(scan_start_s[s]), float(t_s), int(s), 0, 0, 0, complete=False)
 
+    def images_at(self, t_s: float) -> dict[int, int]:
+        """``{satellite: target}`` of the images taken at time ``t_s`` (the latest rows)."""
+        out = {}
+        for t, sat, target, _reward, _first in reversed(self.images):
+            if t != t_s:
+                break
+            out[int(sat)] = int(target)
+        return out
+
     def tables(self) -> dict[str, np.ndarray]:
         return {
             "decisions": np.array(self.decisions, dtype=DECISION_DTYPE),

@@ -87,6 +87,11 @@ class Knowledge:
             self._pending_known[sat].append(new)
         return new
 
+    def reveal_to_all(self, targets: slice) -> None:
+        """Clairvoyant knowledge: ``targets`` join every satellite's K_s at once (nothing to broadcast:
+        everyone knows them)."""
+        self.known[:, targets] = True
+
     def learn_imaged(self, sat: int, targets: np.ndarray) -> np.ndarray:
         """Add targets that ``sat`` imaged itself to its I_sat (and K_sat) at once; queued for broadcast.
 

@@ -48,13 +48,7 @@ def target_status(sim) -> np.ndarray:
 
 def images_now(sim) -> dict[int, int]:
     """``{satellite: target}`` of the images taken at the current instant."""
-    out = {}
-    t = sim.t_s
-    for row in reversed(sim.log.images):
-        if row[0] != t:
-            break
-        out[int(row[1])] = int(row[2])
-    return out
+    return sim.log.images_at(sim.t_s)
 
 
 def scene_state(env_or_sim, qpos: np.ndarray) -> _scene.SceneState:
