@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import shutil
 
@@ -96,3 +97,12 @@ def test_resume_from_cli_config_and_policy_loading(tmp_path):
     infos = {"sat_0": {"needs_action": True}, "sat_1": {"needs_action": False}, "sat_2": {"needs_action": True}}
     acts = policy(obs, infos)
     assert set(acts) == {"sat_0", "sat_2"} and all(a in (0, 2, 4) for a in acts.values())
+
+
+def test_the_trainer_leaves_its_config_unchanged(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    cfg = make_config("toy", **KW)
+    before = dataclasses.asdict(cfg)
+    trainer = PPOTrainer(cfg)
+    assert dataclasses.asdict(cfg) == before and cfg.run_dir is None
+    assert trainer.cfg.run_dir.startswith("runs/toy-") and trainer.run_dir.is_dir()

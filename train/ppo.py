@@ -140,7 +140,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"run dir: {trainer.run_dir}", flush=True)
     config_json = trainer.run_dir / "config.json"  # atomically: a kill leaves the old or the new file
     tmp = config_json.with_name(".config.json.tmp")
-    tmp.write_text(json.dumps(config_to_dict(cfg), indent=2))
+    tmp.write_text(json.dumps(config_to_dict(trainer.cfg), indent=2))
     os.replace(tmp, config_json)
     summary = trainer.run()
     c = summary["counters"]

@@ -96,8 +96,10 @@ def _teacher_episode(env, teacher, seed: int, gamma: float) -> dict:
 
 def _teacher_episode_job(env_options: dict, teacher_name: str, seed: int, gamma: float) -> dict:
     """A worker process's episode: its own env and teacher (made from the name, seeded by ``seed``)."""
-    torch.set_num_threads(1)
     from ..policies import make_policy
+    from .process import configure_torch
+
+    configure_torch(1)
 
     env = make_parallel_env("tipcue", env_options)
     teacher = make_policy(teacher_name, env.config.n_obs_targets, seed=seed)

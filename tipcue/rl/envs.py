@@ -54,9 +54,9 @@ class EnvFactory:
             raise ValueError(f"EnvFactory.kind={self.kind!r}: must be one of {ENV_KINDS}")
 
     def __call__(self) -> AsyncMultiAgentEnv:
-        import torch
+        from .process import configure_torch
 
-        torch.set_flush_denormal(True)  # this runs in each collector worker: see PPOTrainer
+        configure_torch(1)  # this runs in each collector worker (one env per process)
         env = AsyncMultiAgentEnv(make_parallel_env(self.kind, self.options, self.seed))
         env.set_seed(self.seed)  # the first reset uses it
         return env

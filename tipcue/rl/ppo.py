@@ -27,6 +27,7 @@ and env). Logs are cut back to the checkpoint's step so curves do not double up.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import shutil
@@ -44,6 +45,7 @@ from . import checkpoint as ckpt
 from .adapter import GROUP
 from .config import PPOConfig, config_to_dict
 from .loss import ppo_loss
+from .process import configure_torch, torch_threads
 from .envs import EnvFactory, make_parallel_env
 from .gae import semi_mdp_gae
 from .models import ActorCritic, DecidingActor
@@ -168,17 +170,13 @@ class PPOTrainer:
     """The training loop; see the module docstring. ``PPOTrainer(cfg).run()``."""
 
     def __init__(self, cfg: PPOConfig, resume: str | os.PathLike | None = None) -> None:
+        if cfg.run_dir is None:  # the caller's config is not changed
+            cfg = dataclasses.replace(cfg, run_dir=str(Path("runs") / f"{cfg.preset}-{time.strftime('%Y%m%d-%H%M%S')}"))
         self.cfg = cfg
-        torch.set_num_threads(cfg.threads)
-        # Subnormal floats (Adam's second moments, saturated tanh gradients) made whole PPO
-        # updates 40x slower at random on this CPU; flush them to zero.
-        torch.set_flush_denormal(True)
+        configure_torch(cfg.threads)
         self.state_in: dict | None = None
         if resume is not None:
             self.state_in = ckpt.load_checkpoint(resume)
-        if cfg.run_dir is None:
-            stamp = time.strftime("%Y%m%d-%H%M%S")
-            cfg.run_dir = str(Path("runs") / f"{cfg.preset}-{stamp}")
         self.run_dir = Path(cfg.run_dir)
         self.run_dir.mkdir(parents=True, exist_ok=True)
         _remove_unfinished_writes(self.run_dir)
@@ -287,53 +285,69 @@ class PPOTrainer:
         return self.cfg.seed + 100_003 * self.counters["sessions"]
 
     def make_collector(self):
-        cfg = self.cfg
-        seed = self._session_seed()
-        from torchrl.collectors import Collector, MultiSyncCollector
-
+        """This session's collector: :meth:`_ray_collector` (``backend="ray"``), :meth:`_in_process_collector`
+        (``workers <= 0``) or :meth:`_worker_collector` (``workers`` processes)."""
+        cfg, seed = self.cfg, self._session_seed()
         if cfg.backend == "ray":
-            from torchrl.collectors.distributed import RayCollector
-
-            n = cfg.ray_collectors
-            fpb = max(n, cfg.frames_per_batch // n * n)
-            col = RayCollector(
-                [env_factory(cfg, seed + i) for i in range(n)],
-                policy=self.actor,
-                frames_per_batch=fpb,
-                total_frames=1 << 62,  # RayCollector has no "unbounded" (-1); we stop ourselves
-                collector_class=Collector,
-                collector_kwargs={"auto_register_policy_transforms": False},
-                sync=True,
-                ray_init_config=None if cfg.ray_address is None else {"address": cfg.ray_address},
-                remote_configs={
-                    "num_cpus": cfg.ray_cpus_per_collector,
-                    "num_gpus": 0,
-                    "memory": int(cfg.ray_memory_gb * 1024**3),
-                },
-            )
-            col.set_seed(seed)
-            col.update_policy_weights_(self.actor)  # initialise the Ray weight sync
-            return col
+            return self._ray_collector(seed)
         if cfg.workers <= 0:
-            col = Collector(
-                env_factory(cfg, seed)(),
-                self.actor,
-                frames_per_batch=cfg.frames_per_batch,
-                total_frames=-1,
-                auto_register_policy_transforms=False,
-            )
-            # the env's first reset is seeded by the factory; sampling uses this process's RNG
-            if self.counters["sessions"] > 0:
-                torch.manual_seed(seed)
-            return col
+            return self._in_process_collector(seed)
+        return self._worker_collector(seed)
+
+    def _ray_collector(self, seed: int):
+        """TorchRL's RayCollector: ``ray_collectors`` remote collectors (one env each)."""
+        from torchrl.collectors import Collector
+        from torchrl.collectors.distributed import RayCollector
+
+        cfg = self.cfg
+        n = cfg.ray_collectors
+        col = RayCollector(
+            [env_factory(cfg, seed + i) for i in range(n)],
+            policy=self.actor,
+            frames_per_batch=max(n, cfg.frames_per_batch // n * n),
+            total_frames=1 << 62,  # RayCollector has no "unbounded" (-1); we stop ourselves
+            collector_class=Collector,
+            collector_kwargs={"auto_register_policy_transforms": False},
+            sync=True,
+            ray_init_config=None if cfg.ray_address is None else {"address": cfg.ray_address},
+            remote_configs={
+                "num_cpus": cfg.ray_cpus_per_collector,
+                "num_gpus": 0,
+                "memory": int(cfg.ray_memory_gb * 1024**3),
+            },
+        )
+        col.set_seed(seed)
+        col.update_policy_weights_(self.actor)  # initialise the Ray weight sync
+        return col
+
+    def _in_process_collector(self, seed: int):
+        """One env stepped in this process."""
+        from torchrl.collectors import Collector
+
+        cfg = self.cfg
+        col = Collector(
+            env_factory(cfg, seed)(),
+            self.actor,
+            frames_per_batch=cfg.frames_per_batch,
+            total_frames=-1,
+            auto_register_policy_transforms=False,
+        )
+        # the env's first reset is seeded by the factory; sampling uses this process's RNG
+        if self.counters["sessions"] > 0:
+            torch.manual_seed(seed)
+        return col
+
+    def _worker_collector(self, seed: int):
+        """``workers`` processes, one env each (MultiSyncCollector, shared-memory weight sync)."""
+        from torchrl.collectors import MultiSyncCollector
         from torchrl.weight_update import SharedMemWeightSyncScheme
 
+        cfg = self.cfg
         W = cfg.workers
-        fpb = max(W, cfg.frames_per_batch // W * W)
         col = MultiSyncCollector(
             [env_factory(cfg, seed + i) for i in range(W)],
             self.actor,
-            frames_per_batch=fpb,
+            frames_per_batch=max(W, cfg.frames_per_batch // W * W),
             total_frames=-1,
             cat_results="stack",
             auto_register_policy_transforms=False,
@@ -559,15 +573,9 @@ class PPOTrainer:
             while more():
                 t0 = time.perf_counter()
                 in_process = cfg.backend == "local" and cfg.workers <= 0
-                # The env steps in this process: with 2 torch threads, OpenMP's spinning threads
-                # take the CPU from the env (the real env ran 4-5x slower) and tiny per-step
-                # tensors gain nothing; collector workers already run 1 thread each.
-                if in_process:
-                    torch.set_num_threads(cfg.collect_threads)
-                try:
+                # The env steps in this process while collecting (see tipcue.rl.process).
+                with torch_threads(cfg.collect_threads if in_process else cfg.threads, after=cfg.threads):
                     batch = next(it)
-                finally:
-                    torch.set_num_threads(cfg.threads)
                 if batch.ndim == 1:
                     batch = batch.unsqueeze(0)
                 collect_s = time.perf_counter() - t0
