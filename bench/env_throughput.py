@@ -1,12 +1,16 @@
-"""Environment throughput: full 15-orbit episodes of the random policy on a ring at 1000 targets/h.
+"""Environment throughput: full 15-orbit episodes of a policy on a ring at 1000 targets/h.
 
 One JSON line per case (S = 1, 6, 36 by default), each case in a fresh process so that its peak
 RSS is its own: reset seconds (the first reset builds the episode: targets, access windows,
 attitude state), simulated seconds per wall second, decisions per wall second, episode wall time
-(reset included) and peak RSS. ``--soak N`` instead runs N consecutive episodes (``--soak-orbits``
-each) in one process and reports the RSS growth.
+(reset included) and peak RSS. Beside it, the MuJoCo floor: the same S buses with their three
+wheels stepped by ``mujoco.mj_step`` alone (RK4 at 1 s, no controller) for the episode's simulated
+time, in the same process, and ``env_x_floor``: the episode's wall time (reset included) less the
+policy's own time, over the floor. ``--policy greedy`` is the decision-heavy case (7,000-9,000
+decisions in a 15-orbit Ring-6 episode); ``random`` decides rarely. ``--soak N`` instead runs N
+consecutive episodes (``--soak-orbits`` each) in one process and reports the RSS growth.
 
-    python bench/env_throughput.py [--sats 1 6 36] [--repeats 3] [--policy random]
+    python bench/env_throughput.py [--sats 1 6 36] [--repeats 3] [--policy random|greedy]
     python bench/env_throughput.py --soak 50 --soak-orbits 1
 """
 
@@ -28,6 +32,36 @@ def rss_mb() -> float:
     return float("nan")
 
 
+def mujoco_floor_s(n_sat: int, n_steps: int) -> float:
+    """Wall seconds of ``n_steps`` RK4 steps of 1 s of the S-satellite model alone (no controller)."""
+    import mujoco
+    import numpy as np
+
+    from tipcue.attitude import build_model
+
+    model = build_model(n_sat, physics_step_s=1.0)
+    data = mujoco.MjData(model)
+    rng = np.random.default_rng(0)
+    data.qvel[:] = rng.uniform(-1e-3, 1e-3, data.qvel.shape)
+    mujoco.mj_step(model, data, nstep=10)
+    t0 = time.perf_counter()
+    mujoco.mj_step(model, data, nstep=n_steps)
+    return time.perf_counter() - t0
+
+
+class _Timed:
+    """The policy, timed (its own time is not the env's)."""
+
+    def __init__(self, policy):
+        self.policy, self.wall_s = policy, 0.0
+
+    def __call__(self, obs, info):
+        t0 = time.perf_counter()
+        out = self.policy(obs, info)
+        self.wall_s += time.perf_counter() - t0
+        return out
+
+
 def one_case(n_sat: int, policy_name: str, orbits: float, rate: float, seed: int) -> dict:
     from tipcue.env import EnvConfig, TipCueParallelEnv
     from tipcue.policies import make_policy
@@ -37,8 +71,10 @@ def one_case(n_sat: int, policy_name: str, orbits: float, rate: float, seed: int
     env = TipCueParallelEnv(EnvConfig(n_satellites=n_sat, target_rate_per_hour=rate, episode_orbits=orbits))
     construct_s = time.perf_counter() - t0
     cpu0 = time.process_time()
-    m = run_episode(env, make_policy(policy_name, seed=seed), seed=seed)
+    policy = _Timed(make_policy(policy_name, seed=seed))
+    m = run_episode(env, policy, seed=seed)
     cpu = time.process_time() - cpu0
+    floor = mujoco_floor_s(n_sat, env.sim.k_final)
     return {
         "case": f"ring-{n_sat}",
         "policy": policy_name,
@@ -52,6 +88,9 @@ def one_case(n_sat: int, policy_name: str, orbits: float, rate: float, seed: int
         "decisions_per_wall_s": round(m["decisions"] / m["wall_s"], 1),
         "decisions": m["decisions"],
         "steps": m["steps"],
+        "policy_s": round(policy.wall_s, 3),
+        "mujoco_floor_s": round(floor, 3),
+        "env_x_floor": round((m["wall_s"] - policy.wall_s) / floor, 2),
         "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0, 1),
     }
 
@@ -102,7 +141,7 @@ def main() -> None:
             runs.append(json.loads(out.stdout.strip().splitlines()[-1]))
         summary = dict(runs[0])
         for key in ("construct_s", "reset_s", "episode_wall_s", "episode_cpu_s", "sim_s_per_wall_s",
-                    "decisions_per_wall_s", "peak_rss_mb"):
+                    "decisions_per_wall_s", "policy_s", "mujoco_floor_s", "env_x_floor", "peak_rss_mb"):
             summary[key] = round(statistics.median(r[key] for r in runs), 3)
         summary["repeats"] = args.repeats
         summary["decisions"] = [r["decisions"] for r in runs]
