@@ -282,7 +282,10 @@ class AttitudeSim:
         if satellites is None:
             return np.arange(n)
         if isinstance(satellites, (numbers.Integral, np.integer)) and not isinstance(satellites, bool):
-            idx = np.array([int(satellites)])
+            i = int(satellites)
+            if not 0 <= i < n:
+                raise ValueError(f"satellite indices must be in [0, {n - 1}], got {[i]}")
+            return np.array([i])
         else:
             arr = np.asarray(satellites)
             if arr.dtype == bool:
@@ -428,8 +431,12 @@ class AttitudeSim:
             raise ValueError(f"stop_from_step must be 0 (test the start instant too) or 1, got {stop_from_step!r}")
         if stop_when_settled is None:
             return int(n_steps), self._no_stop, 0, 0
-        mask = np.zeros(self.n_satellites, dtype=np.bool_)
-        mask[self._select(stop_when_settled)] = True
+        sel = stop_when_settled
+        if isinstance(sel, np.ndarray) and sel.dtype == np.bool_ and sel.shape == (self.n_satellites,):
+            mask = np.ascontiguousarray(sel)  # a mask already (read only by the loop)
+        else:
+            mask = np.zeros(self.n_satellites, dtype=np.bool_)
+            mask[self._select(sel)] = True
         return int(n_steps), mask, (1 if stop_on == "any" else 2), int(stop_from_step)
 
     def _check_horizon(self, n: int) -> None:

@@ -34,6 +34,10 @@ class ActionKind(enum.IntEnum):
     MASKED = 3
 
 
+# Plain ints for the per-instant queries (an IntEnum member lookup costs a Python call each time).
+_IDLE, _SCAN, _IMAGE, _MASKED = (int(k) for k in ActionKind)
+
+
 @dataclasses.dataclass(frozen=True)
 class ScanPhases:
     """The scan action's phases in control periods: warm-up, active (recording) and processing."""
@@ -74,18 +78,18 @@ class ActionTable:
         return ev
 
     def start_scan(self, s: int, k: int) -> None:
-        ev = self._start(s, k, ActionKind.SCAN)
+        ev = self._start(s, k, _SCAN)
         p = self.scan
         self.k_end[s] = k + p.duration_k
         ev[0], ev[1], ev[2] = k + p.warmup_k, k + p.warmup_k + p.active_k, self.k_end[s]
 
     def start_masked(self, s: int, k: int) -> None:
-        ev = self._start(s, k, ActionKind.MASKED)
+        ev = self._start(s, k, _MASKED)
         self.k_end[s] = k + 1
         ev[0] = k + 1
 
     def start_image(self, s: int, k: int, target: int, k_open: int, k_last: int) -> None:
-        ev = self._start(s, k, ActionKind.IMAGE)
+        ev = self._start(s, k, _IMAGE)
         self.target[s] = target
         self.k_open[s] = k_open
         self.k_last[s] = k_last
@@ -93,28 +97,28 @@ class ActionTable:
 
     def end(self, sats) -> None:
         """The actions of ``sats`` (indices or a mask) are over: the satellites are idle."""
-        self.kind[sats] = ActionKind.IDLE
+        self.kind[sats] = _IDLE
         self.k_events[sats] = NEVER
 
     # ------------------------------------------------------------------ who is where at instant k
     def imaging_window_open(self, k: int) -> np.ndarray:
         """``IMAGE`` satellites whose target's window holds ``k`` [S] (bool)."""
-        return (self.kind == ActionKind.IMAGE) & (self.k_open <= k) & (self.k_last >= k)
+        return (self.kind == _IMAGE) & (self.k_open <= k) & (self.k_last >= k)
 
     def scan_active(self, k: int) -> np.ndarray:
         """``SCAN`` satellites in their active phase at ``k`` [S] (bool)."""
         ks, p = self.k_start, self.scan
-        return (self.kind == ActionKind.SCAN) & (ks + p.warmup_k <= k) & (k < ks + p.warmup_k + p.active_k)
+        return (self.kind == _SCAN) & (ks + p.warmup_k <= k) & (k < ks + p.warmup_k + p.active_k)
 
     def scans_ending(self, k: int) -> np.ndarray:
-        return (self.kind == ActionKind.SCAN) & (self.k_end == k)
+        return (self.kind == _SCAN) & (self.k_end == k)
 
     def windows_closed(self, k: int) -> np.ndarray:
         """``IMAGE`` satellites whose window closed before ``k`` without an image [S] (bool)."""
-        return (self.kind == ActionKind.IMAGE) & (self.k_last < k)
+        return (self.kind == _IMAGE) & (self.k_last < k)
 
     def masked_ending(self, k: int) -> np.ndarray:
-        return (self.kind == ActionKind.MASKED) & (self.k_end <= k)
+        return (self.kind == _MASKED) & (self.k_end <= k)
 
     def next_event_after(self, k: int) -> int:
         """The first phase change or action end after ``k`` (:data:`NEVER` if none)."""

@@ -57,7 +57,7 @@ from .config import EnvConfig, control_steps
 from .events import FAILED_ALREADY_IMAGED, FAILED_MASKED, FAILED_WINDOW_CLOSED, EventLog
 from .observation import PLUS_EPISODE_SCALE_S, PLUS_TIME_CAP_S, TIME_SCALE_S, ObsLayout, build_observations
 
-IDLE, SCAN, IMAGE, MASKED = ActionKind.IDLE, ActionKind.SCAN, ActionKind.IMAGE, ActionKind.MASKED
+IDLE, SCAN, IMAGE, MASKED = (int(k) for k in ActionKind)
 #: Plus observation: every this many scanned instants one ground point is kept for coverage_age
 #: (10 s of ground track is 70 km, against the 500 km scan radius).
 _COVERAGE_POINT_STRIDE = 10
@@ -291,7 +291,7 @@ class TipCueSimulation:
         if action == self.n_obs:
             self.actions.start_scan(sat, k)
             self._scan_instants[sat] = []
-            self.attitude.point_nadir([sat])
+            self.attitude.point_nadir(sat)
             self.log.decision(t, sat, action, -1)
             return
         row = self._obs_rows[sat, action]
@@ -305,7 +305,7 @@ class TipCueSimulation:
         k_open = max(k + 1, int(math.ceil(self.windows.t_open_s[row] / tc - 1e-9)))
         k_last = int(math.floor(self.windows.t_close_s[row] / tc + 1e-9))
         self.actions.start_image(sat, k, target, k_open, k_last)
-        self.attitude.point_at([sat], self.targets.r_ecef_m[target][None])
+        self.attitude.point_at(sat, self.targets.r_ecef_m[target])
         self.log.decision(t, sat, action, target)
 
     # ------------------------------------------------------------------ the event loop
@@ -337,7 +337,7 @@ class TipCueSimulation:
             k1 = self.k + 1
             n = self._next_event() - self.k
             watch = self.actions.imaging_window_open(k1)
-            stop = np.flatnonzero(watch) if watch.any() else None
+            stop = watch if watch.any() else None
             active = self.actions.scan_active(k1)
             # The stop test starts at k + 1: at the current (processed) instant a satellite that just
             # started an image action may already be settled on its target, but it can only image
