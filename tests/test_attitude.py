@@ -319,9 +319,8 @@ def test_compiled_laws_match_reference_with_moving_references(feedforward, profi
         omega = rng.normal(0, 0.02, (3, 3))
         wheel = rng.uniform(-5900, 5900, (3, 3)) * RPM
         t0 = float(rng.uniform(0, 3000))
-        sim.reset(sigma_bn, omega, wheel, t_s=t0)
         z0 = rng.uniform(-0.05, 0.05, (3, 3))
-        sim._z[:] = z0
+        sim.reset(sigma_bn, omega, wheel, t_s=t0, integral_rate_error=z0)
         target = latlon_to_ecef(np.radians(rng.uniform(-60, 60)), np.radians(rng.uniform(-180, 180)))
         sim.point_nadir([0, 2])
         sim.point_at(1, target)
@@ -338,18 +337,17 @@ def test_compiled_laws_match_reference_with_moving_references(feedforward, profi
             lr_ref, z_ref = ref_servo(omega[s], w, wp, w_rn, dw_rn, wheel[s], z0[s], 1.0,
                                       p.hub_inertia_B_kg_m2, p.wheel_spin_inertia_kg_m2, P, 5.0, 0.04)  # fmt: skip
             np.testing.assert_allclose(lr[s], lr_ref, rtol=1e-9, atol=1e-11)
-            np.testing.assert_allclose(sim._z_new[s], z_ref, rtol=1e-12, atol=1e-15)
+            np.testing.assert_allclose(sim.integral_rate_error_next[s], z_ref, rtol=1e-12, atol=1e-15)
             u_ref = ref_wheel_limits(lr_ref, wheel[s], 1.0, p.wheel_spin_inertia_kg_m2, u_max, 6000 * RPM)
             np.testing.assert_allclose(u[s], u_ref, rtol=1e-9, atol=1e-11)
 
 
 def test_integral_off_when_ki_is_zero():
     sim = AttitudeSim(1, AttitudeConfig(gains=ControllerGains(Ki=0.0)))
-    sim.reset(np.zeros((1, 3)), np.full((1, 3), 0.01), np.zeros((1, 3)))
-    sim._z[:] = 0.02
+    sim.reset(np.zeros((1, 3)), np.full((1, 3), 0.01), np.zeros((1, 3)), integral_rate_error=np.full((1, 3), 0.02))
     sim.hold(None, np.zeros((1, 3)))
     lr = sim.required_torque_N_m
-    np.testing.assert_array_equal(sim._z_new, 0.0)
+    np.testing.assert_array_equal(sim.integral_rate_error_next, 0.0)
     p = sim.satellite
     lr_ref, _ = ref_servo([0.01] * 3, [0] * 3, [0] * 3, [0] * 3, [0] * 3, [0] * 3, [0.02] * 3, 1.0,
                           p.hub_inertia_B_kg_m2, p.wheel_spin_inertia_kg_m2, sim.config.gains.P, 0.0, 0.04)  # fmt: skip
@@ -370,9 +368,8 @@ def test_flight_software_in_hold_matches_reference(backend):
         omega = rng.normal(0, 0.03, (n, 3))
         wheel = rng.uniform(-5900, 5900, (n, 3)) * RPM
         sigma_rn = rng.uniform(-1, 1, (n, 3)) * rng.choice([0.005, 0.5], (n, 1))
-        sim.reset(sigma_bn, omega, wheel)
         z0 = rng.uniform(-0.05, 0.05, (n, 3))
-        sim._z[:] = z0
+        sim.reset(sigma_bn, omega, wheel, integral_rate_error=z0)
         sim.hold(None, sigma_rn)
         lr = sim.required_torque_N_m
         u = sim.wheel_torque_N_m
@@ -386,7 +383,7 @@ def test_flight_software_in_hold_matches_reference(backend):
             np.testing.assert_allclose(lr[s], lr_ref, rtol=1e-9, atol=1e-11)
             u_ref = ref_wheel_limits(lr_ref, wheel[s], 1.0, p.wheel_spin_inertia_kg_m2, 0.4, 6000 * RPM)
             np.testing.assert_allclose(u[s], u_ref, rtol=1e-9, atol=1e-11)
-            np.testing.assert_allclose(sim._z_new[s], z_ref, rtol=1e-12, atol=1e-15)
+            np.testing.assert_allclose(sim.integral_rate_error_next[s], z_ref, rtol=1e-12, atol=1e-15)
 
 
 @pytest.mark.parametrize("backend", BACKENDS)

@@ -292,7 +292,7 @@ def test_image_pays_once_and_a_later_image_is_a_duplicate():
                 u0, u1 = upcoming(0), upcoming(1)
                 common = [j for j in u0 if j in u1 and min(w.t_open_s[u0[j]], w.t_open_s[u1[j]]) > sim.t_s + 100]
                 chosen = min(common, key=lambda j: w.t_open_s[u0[j]]) if common else None
-            slots = [int(w.target[r]) if r >= 0 else -1 for r in sim._obs_rows[s]]
+            slots = [int(w.target[r]) if r >= 0 else -1 for r in sim.observed_rows(s)]
             if chosen is not None and s not in tried and chosen in slots:
                 actions[a] = slots.index(chosen)
                 tried.add(s)
@@ -448,7 +448,7 @@ def test_simultaneous_first_images_split_the_priority():
     np.testing.assert_array_equal(sim.knowledge.known[0], sim.knowledge.known[1])
     # Both always take their first upcoming target (the same one: their lists are identical).
     while not env.event_log.images:
-        assert sim.windows.target[sim._obs_rows[0][0]] == sim.windows.target[sim._obs_rows[1][0]]
+        assert sim.windows.target[sim.observed_rows(0)[0]] == sim.windows.target[sim.observed_rows(1)[0]]
         actions = {a: 0 for a in env.agents if infos[a]["needs_action"]}
         assert len(actions) in (0, 2)
         obs, rew, term, trunc, infos = env.step(actions)

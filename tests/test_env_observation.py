@@ -39,7 +39,7 @@ def test_upcoming_targets_match_a_plain_loop(mid_episode):
     assert sim.knowledge.known.sum() > 50
     for s in range(3):
         expected = _reference_upcoming(sim, s)
-        got = sim._obs_rows[s][sim._obs_rows[s] >= 0].tolist()
+        got = sim.observed_rows(s)[sim.observed_rows(s) >= 0].tolist()
         assert got == expected
         assert obs[f"sat_{s}"]["action_mask"].tolist() == [1] * len(expected) + [0] * (N - len(expected)) + [1]
 
@@ -62,7 +62,7 @@ def test_observation_matches_the_frame_functions(mid_episode):
         np.testing.assert_allclose(o[lay.boresight], hn[s] @ nb[s][:, 2], atol=1e-6)
         np.testing.assert_allclose(o[lay.r_ecef], r_e[s] / 6378136.6, rtol=1e-6)
         np.testing.assert_allclose(o[lay.v_ecef], v_e[s] / 7500.0, rtol=1e-5, atol=1e-6)
-        rows = sim._obs_rows[s]
+        rows = sim.observed_rows(s)
         n_valid = int((rows >= 0).sum())
         assert n_valid > 0
         tg = sim.windows.target[rows[:n_valid]]

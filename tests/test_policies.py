@@ -183,7 +183,7 @@ def test_oracle_mode_every_appeared_target_is_known_to_every_satellite(comm):
         need = [a for a in env.agents if infos[a]["needs_action"]]
         for a in need:  # what a deciding satellite sees is its known, not-imaged, upcoming targets
             s = env.possible_agents.index(a)
-            got = sim._obs_rows[s][sim._obs_rows[s] >= 0].tolist()
+            got = sim.observed_rows(s)[sim.observed_rows(s) >= 0].tolist()
             assert got == _reference_upcoming(sim, s)
             checked += 1
         acts = policy(np.stack([obs[a]["observation"] for a in need]),

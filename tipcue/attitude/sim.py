@@ -211,7 +211,7 @@ class AttitudeSim:
         self._fresh = False
 
     # ------------------------------------------------------------------ state
-    def reset(self, sigma_BN, omega_BN_B, wheel_speed_rad_s, t_s: float = 0.0) -> None:
+    def reset(self, sigma_BN, omega_BN_B, wheel_speed_rad_s, t_s: float = 0.0, integral_rate_error=None) -> None:
         """Set every satellite's state at time ``t_s`` and put it in ``HOLD`` of that attitude.
 
         Parameters
@@ -225,7 +225,11 @@ class AttitudeSim:
         t_s : float
             Simulation time [s], >= 0 (and within the ephemeris, if any).
 
-        The rate-servo integral is zeroed and wheel angles are set to 0.
+        integral_rate_error : array [S, 3], optional
+            The rate servo's integral ``z`` [rad] to start from (default zeros; finite), e.g. to
+            restore a saved flight-software state; the servo clips its next value to the limit.
+
+        Wheel angles are set to 0.
         """
         n = self.n_satellites
         sigma = self._array(sigma_BN, "sigma_BN", (n, 3))
@@ -254,7 +258,8 @@ class AttitudeSim:
         self.data.time = t0
         self._t0 = t0
         self._k = 0
-        self._z[:] = 0.0
+        z0 = np.zeros((n, 3)) if integral_rate_error is None else self._array(integral_rate_error, "integral_rate_error", (n, 3))
+        self._z[:] = z0
         self._z_new[:] = 0.0
         self._failed = None
         self._modes[:] = int(PointingMode.HOLD)
@@ -611,6 +616,13 @@ class AttitudeSim:
     def integral_rate_error(self) -> np.ndarray:
         """The rate servo's integral ``z`` [S, 3] [rad]."""
         return self._z.copy()
+
+    @property
+    def integral_rate_error_next(self) -> np.ndarray:
+        """The integral the flight software computed at the current instant [S, 3] [rad]: it becomes
+        :attr:`integral_rate_error` when the physics steps on."""
+        self._refresh()
+        return self._z_new.copy()
 
     @property
     def modes(self) -> np.ndarray:

@@ -282,6 +282,11 @@ class TipCueSimulation:
             latest = np.where(near, t_seen[None, None, :], 0.0).max(axis=2)
         return np.minimum(t - latest, cap).mean(axis=1)
 
+    def observed_rows(self, sat: int) -> np.ndarray:
+        """The access-window rows behind satellite ``sat``'s N observed target slots at its last
+        observation (-1: a padded, masked slot): image action i targets ``windows.target[row i]``."""
+        return self._obs_rows[sat].copy()
+
     # ------------------------------------------------------------------ actions
     def apply(self, sat: int, action: int) -> None:
         """Start ``action`` for deciding satellite ``sat`` at the current instant."""
