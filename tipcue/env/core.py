@@ -35,6 +35,7 @@ their target was imaged), and at the last instant ``_finish``.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -63,6 +64,21 @@ IDLE, SCAN, IMAGE, MASKED = (int(k) for k in ActionKind)
 _COVERAGE_POINT_STRIDE = 10
 #: Plus observation: where a scan started now would look (its active part), seconds ahead.
 _COVERAGE_LOOKAHEAD_S = (45.0, 90.0, 135.0)
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class TargetOutcomes:
+    """What became of every target of the episode so far (arrays [T], copies): the interface the
+    metrics and the renderer read, instead of the knowledge model's and the ledger's own arrays."""
+
+    appear_time_s: np.ndarray
+    has_opportunity: np.ndarray  # an access opportunity after appearing (over the whole episode)
+    known_by_any: np.ndarray  # in some satellite's known set K_s
+    imaged: np.ndarray  # imaged by some satellite
+    first_reveal_s: np.ndarray  # inf: never revealed
+    first_scanner: np.ndarray  # -1: none (oracle knowledge or never scanned)
+    first_image_time_s: np.ndarray
+    first_imager: np.ndarray  # -1: never imaged
 
 
 class TipCueSimulation:
@@ -182,6 +198,19 @@ class TipCueSimulation:
     @property
     def t_s(self) -> float:
         return self.k * self.control_period_s
+
+    def target_outcomes(self) -> TargetOutcomes:
+        """Every target's appearance, opportunity, knowledge and imaging so far."""
+        return TargetOutcomes(
+            appear_time_s=self.targets.appear_time_s.copy(),
+            has_opportunity=self.windows.has_opportunity(),
+            known_by_any=self.knowledge.known.any(axis=0),
+            imaged=self.ledger.imaged.copy(),
+            first_reveal_s=self.first_reveal_s.copy(),
+            first_scanner=self.first_scanner.copy(),
+            first_image_time_s=self.ledger.first_image_time_s.copy(),
+            first_imager=self.first_imager.copy(),
+        )
 
     def _nadir_tracking_state(self):
         """Attitude and body rate at t = 0 with the boresight on nadir, x along track, turning with

@@ -102,9 +102,8 @@ def episode_metrics(sim) -> EpisodeMetrics:
     n_sat = sim.n_satellites
     t_end = sim.t_s
     period = float(sim.constellation.period_s[0])
-    opp = sim.windows.has_opportunity()
-    known_any = sim.knowledge.known.any(axis=0)
-    imaged = sim.ledger.imaged
+    out = sim.target_outcomes()
+    opp, known_any, imaged = out.has_opportunity, out.known_by_any, out.imaged
     n_opp = int(opp.sum())
     n_known = int((known_any & opp).sum())
     n_imaged = int((imaged & opp).sum())
@@ -118,9 +117,9 @@ def episode_metrics(sim) -> EpisodeMetrics:
         per_orbit[o] = scan_time_s(scans, n_sat, lo, hi) / max(hi - lo, 1e-12)
     total_reward = float(images["reward"].sum()) if images.size else 0.0
     imaged_idx = np.flatnonzero(imaged)
-    delay = sim.ledger.first_image_time_s[imaged_idx] - sim.first_reveal_s[imaged_idx]
-    imager = sim.first_imager[imaged_idx]
-    scanner = sim.first_scanner[imaged_idx]
+    delay = out.first_image_time_s[imaged_idx] - out.first_reveal_s[imaged_idx]
+    imager = out.first_imager[imaged_idx]
+    scanner = out.first_scanner[imaged_idx]
     decisions = tables["decisions"]
     failures = tables["failures"]
     return EpisodeMetrics(

@@ -81,7 +81,7 @@ def render_outputs(
         report["figure"] = {
             "t_s": sim.t_s,
             "images": len(sim.log.images),
-            "known_targets": int(sim.knowledge.known.any(axis=0).sum()),
+            "known_targets": int(sim.target_outcomes().known_by_any.sum()),
             "policy": figure_policy,
         }
     return report

@@ -38,11 +38,11 @@ def _sim_of(env_or_sim):
 
 def target_status(sim) -> np.ndarray:
     """Status of every target now [T] (``UNSEEN`` / ``UNKNOWN`` / ``KNOWN`` / ``IMAGED``)."""
-    t = sim.t_s
-    status = np.full(sim.targets.n_targets, _scene.UNKNOWN, dtype=np.int8)
-    status[sim.knowledge.known.any(axis=0)] = _scene.KNOWN
-    status[sim.ledger.imaged] = _scene.IMAGED
-    status[sim.targets.appear_time_s > t] = _scene.UNSEEN
+    out = sim.target_outcomes()
+    status = np.full(out.imaged.shape, _scene.UNKNOWN, dtype=np.int8)
+    status[out.known_by_any] = _scene.KNOWN
+    status[out.imaged] = _scene.IMAGED
+    status[out.appear_time_s > sim.t_s] = _scene.UNSEEN
     return status
 
 
@@ -78,7 +78,7 @@ def scene_state(env_or_sim, qpos: np.ndarray) -> _scene.SceneState:
         qpos=np.asarray(qpos, dtype=float),
         targets_ecef_m=sim.targets.r_ecef_m,
         target_status=target_status(sim),
-        target_imager=np.asarray(sim.first_imager),
+        target_imager=sim.target_outcomes().first_imager,
         image_target=image_target,
         activity=activity,
         imaging=imaging,

@@ -121,7 +121,7 @@ def constellation_figure(
         sel = status == _scene.IMAGED
         counts[_scene.IMAGED] = int(sel.sum())
         if sel.any():
-            imager = np.asarray(sim.first_imager)[sel]
+            imager = sim.target_outcomes().first_imager[sel]
             c = colors[np.where(imager >= 0, imager, 0) % n]
             ax.scatter(lon_t[sel], lat_t[sel], s=size[sel] * 1.6, c=c, edgecolors="white", linewidths=0.5,
                        marker="D", zorder=5)  # fmt: skip
