@@ -85,6 +85,33 @@ _jit = numba.njit(cache=True, nogil=True, fastmath=False, error_model="numpy")
 
 # ----------------------------------------------------------------------------- evaluation
 @_jit
+def unit_quat_dcm_NB(qw, qx, qy, qz):
+    """The normalised scalar-first quaternion and MuJoCo's rotation matrix ``R(q) = [NB]`` (body to
+    world components), row by row: ``(qw, qx, qy, qz, r00, r01, r02, r10, ..., r22)``."""
+    qn = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+    qw /= qn
+    qx /= qn
+    qy /= qn
+    qz /= qn
+    return (
+        qw, qx, qy, qz,
+        1.0 - 2.0 * (qy * qy + qz * qz), 2.0 * (qx * qy - qw * qz), 2.0 * (qx * qz + qw * qy),
+        2.0 * (qx * qy + qw * qz), 1.0 - 2.0 * (qx * qx + qz * qz), 2.0 * (qy * qz - qw * qx),
+        2.0 * (qx * qz - qw * qy), 2.0 * (qy * qz + qw * qx), 1.0 - 2.0 * (qx * qx + qy * qy),
+    )  # fmt: skip
+
+
+@_jit
+def dcm_NB_of_quats(q, out):
+    """``out [N, 3, 3]`` = [NB] of the quaternions ``q [N, 4]`` (:func:`unit_quat_dcm_NB`)."""
+    for i in range(q.shape[0]):
+        r = unit_quat_dcm_NB(q[i, 0], q[i, 1], q[i, 2], q[i, 3])
+        for a in range(3):
+            for b in range(3):
+                out[i, a, b] = r[4 + 3 * a + b]
+
+
+@_jit
 def _reference_sat(eph, eph_h, kg, w, c, sn, s, mode, target_ecef, rv, ref):
     """Nadir or target reference of satellite ``s`` into ``ref[0:9]`` (ECI direction, its angular
     velocity and that rate's derivative; see :mod:`tipcue.attitude.pointing`), given the Hermite
@@ -209,21 +236,7 @@ def evaluate(qpos, qvel, ctrl, t, theta, eph, eph_h, modes, target_ecef, hold_si
         for i in range(3):
             if abs(omega[i]) > rate_bad:
                 return s + 1
-        qn = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
-        qw /= qn
-        qx /= qn
-        qy /= qn
-        qz /= qn
-        # R = [NB]
-        r00 = 1.0 - 2.0 * (qy * qy + qz * qz)
-        r01 = 2.0 * (qx * qy - qw * qz)
-        r02 = 2.0 * (qx * qz + qw * qy)
-        r10 = 2.0 * (qx * qy + qw * qz)
-        r11 = 1.0 - 2.0 * (qx * qx + qz * qz)
-        r12 = 2.0 * (qy * qz - qw * qx)
-        r20 = 2.0 * (qx * qz - qw * qy)
-        r21 = 2.0 * (qy * qz + qw * qx)
-        r22 = 1.0 - 2.0 * (qx * qx + qy * qy)
+        qw, qx, qy, qz, r00, r01, r02, r10, r11, r12, r20, r21, r22 = unit_quat_dcm_NB(qw, qx, qy, qz)
         if modes[s] == MODE_HOLD:
             s0 = hold_sigma_RN[s, 0]
             s1 = hold_sigma_RN[s, 1]

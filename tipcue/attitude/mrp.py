@@ -20,6 +20,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ._kernels import dcm_NB_of_quats
+
 
 def _last3(x, name: str) -> np.ndarray:
     a = np.asarray(x, dtype=float)
@@ -75,21 +77,15 @@ def quat_conjugate(q) -> np.ndarray:
 
 
 def quat_to_dcm_NB(q) -> np.ndarray:
-    """MuJoCo's rotation matrix ``R(q) = [NB]`` ``[..., 3, 3]``: body components to world components."""
+    """MuJoCo's rotation matrix ``R(q) = [NB]`` ``[..., 3, 3]``: body components to world components
+    (of the normalised quaternion; the flight software's own function, compiled)."""
     q = np.asarray(q, dtype=float)
-    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
-    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    r = np.empty(q.shape[:-1] + (3, 3))
-    r[..., 0, 0] = 1.0 - 2.0 * (y * y + z * z)
-    r[..., 0, 1] = 2.0 * (x * y - w * z)
-    r[..., 0, 2] = 2.0 * (x * z + w * y)
-    r[..., 1, 0] = 2.0 * (x * y + w * z)
-    r[..., 1, 1] = 1.0 - 2.0 * (x * x + z * z)
-    r[..., 1, 2] = 2.0 * (y * z - w * x)
-    r[..., 2, 0] = 2.0 * (x * z - w * y)
-    r[..., 2, 1] = 2.0 * (y * z + w * x)
-    r[..., 2, 2] = 1.0 - 2.0 * (x * x + y * y)
-    return r
+    if q.shape[-1:] != (4,):
+        raise ValueError(f"quaternions must be arrays [..., 4], got shape {q.shape}")
+    flat = np.ascontiguousarray(q.reshape(-1, 4))
+    out = np.empty((flat.shape[0], 3, 3))
+    dcm_NB_of_quats(flat, out)
+    return out.reshape(q.shape[:-1] + (3, 3))
 
 
 def mrp_to_dcm(sigma) -> np.ndarray:
