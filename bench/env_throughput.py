@@ -49,29 +49,18 @@ def mujoco_floor_s(n_sat: int, n_steps: int) -> float:
     return time.perf_counter() - t0
 
 
-class _Timed:
-    """The policy, timed (its own time is not the env's)."""
-
-    def __init__(self, policy):
-        self.policy, self.wall_s = policy, 0.0
-
-    def __call__(self, obs, info):
-        t0 = time.perf_counter()
-        out = self.policy(obs, info)
-        self.wall_s += time.perf_counter() - t0
-        return out
-
-
 def one_case(n_sat: int, policy_name: str, orbits: float, rate: float, seed: int) -> dict:
+    from tipcue.benchmark.runner import TimedPolicy
     from tipcue.env import EnvConfig, TipCueParallelEnv
     from tipcue.policies import make_policy
     from tipcue.rollout import run_episode
 
     t0 = time.perf_counter()
-    env = TipCueParallelEnv(EnvConfig(n_satellites=n_sat, target_rate_per_hour=rate, episode_orbits=orbits))
+    config = EnvConfig(n_satellites=n_sat, target_rate_per_hour=rate, episode_orbits=orbits)
+    env = TipCueParallelEnv(config)
     construct_s = time.perf_counter() - t0
     cpu0 = time.process_time()
-    policy = _Timed(make_policy(policy_name, seed=seed))
+    policy = TimedPolicy(make_policy(policy_name, seed=seed), config.n_obs_targets + 1)  # its own time is not the env's
     m = run_episode(env, policy, seed=seed)
     cpu = time.process_time() - cpu0
     floor = mujoco_floor_s(n_sat, env.sim.k_final)

@@ -18,21 +18,16 @@ def run_episode(env: TipCueParallelEnv, policy, seed: int | None = None, progres
 
     Returns the episode metrics plus wall-clock figures (``wall_s``, ``reset_wall_s``, ``steps``).
     """
-    bar = None
-    last_t = [0.0]
-
-    def advance_bar(infos):
-        t = infos[env.possible_agents[0]]["t"]
-        bar.update(round(t - last_t[0]))
-        last_t[0] = t
-
-    if progress:
+    if not progress:
+        played = play_episode(env, policy, seed)
+    else:
         from tqdm import tqdm
 
-        bar = tqdm(total=round(env.sim.k_final * env.sim.control_period_s), unit="sim s", desc="episode", leave=False)
-    played = play_episode(env, policy, seed, on_step=advance_bar if bar is not None else None)
-    if bar is not None:
-        bar.close()
+        agent0 = env.possible_agents[0]
+        total_s = round(env.sim.k_final * env.sim.control_period_s)
+        with tqdm(total=total_s, unit="sim s", desc="episode", leave=False) as bar:
+            played = play_episode(env, policy, seed,
+                                  on_step=lambda infos: bar.update(round(infos[agent0]["t"]) - bar.n))
     return {**env.metrics().as_dict(), "wall_s": played.wall_s, "reset_wall_s": played.reset_wall_s,
             "steps": played.steps}
 

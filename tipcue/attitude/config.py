@@ -82,8 +82,10 @@ class AttitudeConfig:
         check_real(self.settle_tolerance_mrp, "AttitudeConfig.settle_tolerance_mrp", 0.0, 1.0, low_open=True)
         rate_tol = self.settle_rate_tolerance_rad_s
         if not (rate_tol == math.inf):
-            check_real(rate_tol, "AttitudeConfig.settle_rate_tolerance_rad_s (or math.inf: no rate requirement)", 0.0, 10.0, low_open=True, unit="rad/s")
-        check_real(self.wheel_max_torque_N_m, "AttitudeConfig.wheel_max_torque_N_m", 0.0, 100.0, low_open=True, unit="N m")
+            check_real(rate_tol, "AttitudeConfig.settle_rate_tolerance_rad_s (or math.inf: no rate requirement)",
+                       0.0, 10.0, low_open=True, unit="rad/s")
+        check_real(self.wheel_max_torque_N_m, "AttitudeConfig.wheel_max_torque_N_m", 0.0, 100.0, low_open=True,
+                   unit="N m")
         check_real(self.wheel_max_speed_rpm, "AttitudeConfig.wheel_max_speed_rpm", 0.0, 1e5, low_open=True, unit="rpm")
         if self.fsw_inertia_B_kg_m2 is not None:
             values = tuple(self.fsw_inertia_B_kg_m2)

@@ -40,14 +40,15 @@ DETAILS_DIR = "details"
 SCHEMA_VERSION = 1
 
 KEY_COLUMNS = ("cell_id", "policy", "constellation", "n_satellites", "rate", "comm", "seed", "episode_orbits")
+#: One count column per failure reason.
+FAILURE_COLUMNS = tuple(f"failed_{r}" for r in FAILURE_REASONS)
 #: Columns computed here from the imaged targets' details (scanner, imager, delay).
 DERIVED_COLUMNS = ("n_imaged_with_scanner", "share_imager_is_scanner", "share_followers_1_3", "delay_median_s")
 #: Episode metrics: a function of the cell alone (identical when the cell is rerun): the knowledge
 #: model, then :class:`tipcue.env.metrics.EpisodeMetrics`' scalars, a count per failure reason,
 #: the derived columns and its per-satellite lists.
 METRIC_COLUMNS = (
-    ("knowledge",) + EpisodeMetrics.names("scalar") + tuple(f"failed_{r}" for r in FAILURE_REASONS)
-    + DERIVED_COLUMNS + EpisodeMetrics.names("list")
+    ("knowledge",) + EpisodeMetrics.names("scalar") + FAILURE_COLUMNS + DERIVED_COLUMNS + EpisodeMetrics.names("list")
 )
 #: Measurements of this run (not reproducible).
 TIMING_COLUMNS = (
@@ -58,7 +59,7 @@ COLUMNS = KEY_COLUMNS + METRIC_COLUMNS + TIMING_COLUMNS + ("schema",)
 LIST_COLUMNS = EpisodeMetrics.names("list")
 INT_COLUMNS = (
     ("n_satellites", "seed") + tuple(n for n in EpisodeMetrics.names("scalar") if EpisodeMetrics.field_type(n) is int)
-    + tuple(f"failed_{r}" for r in FAILURE_REASONS) + ("n_imaged_with_scanner", "policy_calls", "schema")
+    + FAILURE_COLUMNS + ("n_imaged_with_scanner", "policy_calls", "schema")
 )
 STR_COLUMNS = ("cell_id", "policy", "constellation", "comm", "knowledge")
 BOOL_COLUMNS = ("env_reused",)
@@ -113,8 +114,8 @@ def _row_from_metrics(cell: Cell, m: dict, knowledge: str) -> tuple[dict, dict]:
     }
     for name in EpisodeMetrics.names("scalar"):
         row[name] = EpisodeMetrics.field_type(name)(m[name])
-    for reason in FAILURE_REASONS:
-        row[f"failed_{reason}"] = int(m["failed_actions"][reason])
+    for reason, column in zip(FAILURE_REASONS, FAILURE_COLUMNS):
+        row[column] = int(m["failed_actions"][reason])
     row.update({
         "n_imaged_with_scanner": n_ws, "share_imager_is_scanner": share_self, "share_followers_1_3": share_13,
         "delay_median_s": float(np.median(delays)) if delays.size else math.nan,

@@ -110,6 +110,14 @@ class ActionTable:
         ks, p = self.k_start, self.scan
         return (self.kind == _SCAN) & (ks + p.warmup_k <= k) & (k < ks + p.warmup_k + p.active_k)
 
+    def imaging(self) -> np.ndarray:
+        """``IMAGE`` satellites [S] (bool)."""
+        return self.kind == _IMAGE
+
+    def scanning(self) -> np.ndarray:
+        """``SCAN`` satellites [S] (bool)."""
+        return self.kind == _SCAN
+
     def scans_ending(self, k: int) -> np.ndarray:
         return (self.kind == _SCAN) & (self.k_end == k)
 

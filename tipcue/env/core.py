@@ -53,12 +53,11 @@ from ..mission.upcoming import UpcomingTargets
 from ..orbit import Ephemeris, earth_rotation_angle_rad, random_epoch_utc
 from ..orbit.constants import OMEGA_EARTH_RAD_S, R_EARTH_M
 from ..orbit.frames import eci_to_ecef, hill_angular_velocity_eci, hill_dcm
-from .actions import ActionKind, ActionTable, ScanPhases
+from .actions import ActionTable, ScanPhases
 from .config import EnvConfig, control_steps
 from .events import FAILED_ALREADY_IMAGED, FAILED_MASKED, FAILED_WINDOW_CLOSED, EventLog
 from .observation import PLUS_EPISODE_SCALE_S, PLUS_TIME_CAP_S, TIME_SCALE_S, ObsLayout, build_observations
 
-IDLE, SCAN, IMAGE, MASKED = (int(k) for k in ActionKind)
 #: Plus observation: every this many scanned instants one ground point is kept for coverage_age
 #: (10 s of ground track is 70 km, against the 500 km scan radius).
 _COVERAGE_POINT_STRIDE = 10
@@ -163,6 +162,7 @@ class TipCueSimulation:
         self.knowledge = Knowledge(n, n_t, cfg.comm_config)
         self.ledger = RewardLedger(self.targets.priority)
         self.upcoming = UpcomingTargets(self.windows)
+        self._has_opportunity = self.windows.has_opportunity()  # fixed for the episode
         self.log = EventLog(n)
         sigma, omega, wheels = random_initial_state(attitude_rng, n, cfg.initial_wheel_speed_max_rpm)
         if cfg.initial_attitude == "nadir":
@@ -203,7 +203,7 @@ class TipCueSimulation:
         """Every target's appearance, opportunity, knowledge and imaging so far."""
         return TargetOutcomes(
             appear_time_s=self.targets.appear_time_s.copy(),
-            has_opportunity=self.windows.has_opportunity(),
+            has_opportunity=self._has_opportunity.copy(),
             known_by_any=self.knowledge.known.any(axis=0),
             imaged=self.ledger.imaged.copy(),
             first_reveal_s=self.first_reveal_s.copy(),
@@ -480,7 +480,7 @@ class TipCueSimulation:
 
     def _give_up_imaged_targets(self, t: float) -> None:
         """Imaging satellites that now know their target was imaged give up (unpaid)."""
-        imaging = np.flatnonzero(self.actions.kind == IMAGE)
+        imaging = np.flatnonzero(self.actions.imaging())
         if imaging.size:
             gave_up = imaging[self.knowledge.imaged[imaging, self.actions.target[imaging]]]
             for s in gave_up.tolist():
@@ -491,7 +491,7 @@ class TipCueSimulation:
     def _finish(self, t: float) -> None:
         """The end of the episode (truncation): running scans are logged as incomplete."""
         self.truncated = True
-        self.log.finish(t, self.actions.kind == SCAN, self.actions.k_start * self.control_period_s)
+        self.log.finish(t, self.actions.scanning(), self.actions.k_start * self.control_period_s)
 
     def _complete_scan(self, s: int) -> None:
         t = self.t_s

@@ -314,10 +314,6 @@ class _Trajectories:
     ephemeris: Ephemeris
     theta0_rad: float
 
-    @classmethod
-    def from_ephemeris(cls, ephemeris: Ephemeris, theta0_rad: float) -> "_Trajectories":
-        return cls(ephemeris=ephemeris, theta0_rad=theta0_rad)
-
     def at(self, t_s, sat, u_ecef):
         """ECI position [3, N], Earth-relative velocity [3, N] and the target unit vectors rotated into
         ECI [3, N], for satellite ``sat[i]`` and target ``u_ecef[:, i]`` ([3, N]) at time ``t_s[i]``."""
@@ -606,7 +602,7 @@ def compute_access_windows(
         return empty()
 
     # 3. Closest approach of each pass, clipped to [lower, t1]; a pass has a window iff in view there.
-    traj = _Trajectories.from_ephemeris(ephemeris, theta0)
+    traj = _Trajectories(ephemeris, theta0)
 
     def margin_at(t, sat, uu):
         return _map_chunks(lambda tc, sc, uc: _elevation_margin(*traj.at(tc, sc, uc), sin_el), 2, t, sat, uu)

@@ -57,10 +57,6 @@ class DragModel:
         if not math.isfinite(self.h0_m):
             raise ValueError(f"DragModel.h0_m must be finite, got {self.h0_m!r}")
 
-    def density_kg_m3(self, r_m: np.ndarray) -> np.ndarray:
-        """Density at radii ``r_m`` [m] from the Earth's centre."""
-        return self.rho0_kg_m3 * np.exp(-(r_m - R_EARTH_M - self.h0_m) / self.scale_height_m)
-
 
 def _drag_params(drag: DragModel | None) -> tuple:
     """The drag switch and constants of :func:`tipcue.orbit._compiled.accelerations`."""

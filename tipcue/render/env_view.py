@@ -36,9 +36,10 @@ def _sim_of(env_or_sim):
     return sim
 
 
-def target_status(sim) -> np.ndarray:
-    """Status of every target now [T] (``UNSEEN`` / ``UNKNOWN`` / ``KNOWN`` / ``IMAGED``)."""
-    out = sim.target_outcomes()
+def target_status(sim, outcomes=None) -> np.ndarray:
+    """Status of every target now [T] (``UNSEEN`` / ``UNKNOWN`` / ``KNOWN`` / ``IMAGED``), from
+    ``outcomes`` (``sim.target_outcomes()``, read once by the caller that also needs it)."""
+    out = outcomes if outcomes is not None else sim.target_outcomes()
     status = np.full(out.imaged.shape, _scene.UNKNOWN, dtype=np.int8)
     status[out.known_by_any] = _scene.KNOWN
     status[out.imaged] = _scene.IMAGED
@@ -62,7 +63,7 @@ def scene_state(env_or_sim, qpos: np.ndarray) -> _scene.SceneState:
     kind = np.asarray(actions.kind)
     # The renderer's activity codes are ActionKind's; a masked action shows as idle.
     activity = np.where(kind == ActionKind.MASKED, _scene.IDLE, kind).astype(np.int8)
-    image_target = np.where(kind == ActionKind.IMAGE, np.asarray(actions.target), -1).astype(np.intp)
+    image_target = np.where(actions.imaging(), actions.target, -1).astype(np.intp)
     imaging = np.zeros(n, dtype=bool)
     for s, j in images_now(sim).items():
         imaging[s] = True
@@ -70,6 +71,7 @@ def scene_state(env_or_sim, qpos: np.ndarray) -> _scene.SceneState:
         activity[s] = _scene.IMAGE
     cfg = sim.config
     scanning = actions.scan_active(sim.k)
+    outcomes = sim.target_outcomes()
     return _scene.SceneState(
         t_s=t,
         theta_rad=sim.theta0_rad + OMEGA_EARTH_RAD_S * t,
@@ -77,8 +79,8 @@ def scene_state(env_or_sim, qpos: np.ndarray) -> _scene.SceneState:
         v_eci_m_s=v,
         qpos=np.asarray(qpos, dtype=float),
         targets_ecef_m=sim.targets.r_ecef_m,
-        target_status=target_status(sim),
-        target_imager=sim.target_outcomes().first_imager,
+        target_status=target_status(sim, outcomes),
+        target_imager=outcomes.first_imager,
         image_target=image_target,
         activity=activity,
         imaging=imaging,

@@ -105,7 +105,8 @@ def constellation_figure(
             ax.plot(x, y, style, color=colors[s], lw=1.2, alpha=0.9, zorder=2)
 
     # Targets.
-    status = target_status(sim)
+    outcomes = sim.target_outcomes()
+    status = target_status(sim, outcomes)
     tg = sim.targets
     counts = {}
     if show_targets and tg.n_targets:
@@ -121,7 +122,7 @@ def constellation_figure(
         sel = status == _scene.IMAGED
         counts[_scene.IMAGED] = int(sel.sum())
         if sel.any():
-            imager = sim.target_outcomes().first_imager[sel]
+            imager = outcomes.first_imager[sel]
             c = colors[np.where(imager >= 0, imager, 0) % n]
             ax.scatter(lon_t[sel], lat_t[sel], s=size[sel] * 1.6, c=c, edgecolors="white", linewidths=0.5,
                        marker="D", zorder=5)  # fmt: skip

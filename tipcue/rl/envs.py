@@ -56,7 +56,7 @@ class EnvFactory:
     def __call__(self) -> AsyncMultiAgentEnv:
         from .process import configure_torch
 
-        configure_torch(1)  # this runs in each collector worker (one env per process)
+        configure_torch()  # this runs in each collector worker, and in the trainer for an in-process env
         env = AsyncMultiAgentEnv(make_parallel_env(self.kind, self.options, self.seed))
         env.set_seed(self.seed)  # the first reset uses it
         return env

@@ -14,9 +14,11 @@ import contextlib
 import torch
 
 
-def configure_torch(threads: int) -> None:
-    """Set this process's torch threads and flush subnormals to zero."""
-    torch.set_num_threads(int(threads))
+def configure_torch(threads: int | None = None) -> None:
+    """Flush subnormals to zero in this process and, when given, set its torch threads (``None``
+    keeps the number the process has, e.g. what a TorchRL collector worker was started with)."""
+    if threads is not None:
+        torch.set_num_threads(int(threads))
     torch.set_flush_denormal(True)
 
 
