@@ -68,7 +68,8 @@ def test_resume_reproduces_the_next_update(tmp_path):
     assert torch.equal(flat(b.model), flat(ref.model))  # bitwise
     assert torch.equal(flat_opt(b.optimizer), flat_opt(ref.optimizer))
     assert b.counters["updates"] == 3 and b.counters["decisions"] == s4["counters"]["decisions"]
-    assert b.dropped_on_resume == int(s3["sequencer"]["carry"]["valid"].sum())
+    # the checkpoint holds the env's state: the decisions carried over it are kept (test_rl_exact_resume)
+    assert b.resume_note.startswith("exact resume") and b.dropped_on_resume == 0
     # the redone update logs what the killed one did (same step, same episode metrics)
     for name in ("episode/reward_mean", "decision/reward_mean", "loss/value"):
         xa, ya = read_scalar(run_a, name)
@@ -76,7 +77,7 @@ def test_resume_reproduces_the_next_update(tmp_path):
         assert len(xb) == 1 and xb[0] in xa
         assert yb[0] == pytest.approx(ya[list(xa).index(xb[0])], rel=1e-12)
 
-    # resuming the last one continues the run to its end (fresh episodes) and stays finite
+    # resuming the last one continues the run to its end and stays finite
     c = PPOTrainer(make_config("toy", run_dir=str(run_b), **KW), resume=run_b / "checkpoint.pt")
     c.run()
     assert c.counters["frames"] == 1024 and c.counters["sessions"] == 2

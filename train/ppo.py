@@ -144,6 +144,11 @@ def main(argv: list[str] | None = None) -> int:
     os.replace(tmp, config_json)
     summary = trainer.run()
     c = summary["counters"]
+    if summary["resume_note"]:
+        print(f"resumed: {summary['resume_note']}")
+    if summary["collector_nodes"]:
+        nodes = summary["collector_nodes"]
+        print(f"ray collectors on {len(set(nodes))} node(s): " + ", ".join(n[:12] for n in nodes))
     print(f"done: {c['iteration']} batches, {c['frames']} steps, {c['decisions']} decisions, "
           f"{c['wall_s']:.1f} s ({c['decisions'] / max(c['wall_s'], 1e-9):.0f} decisions/s)")
     baselines = None

@@ -15,6 +15,9 @@ key                   shape           dtype     meaning
 ``dt``                ``[S, 1]``      float64   simulated s since the agent's last decision
 ``t``                 ``[S, 1]``      float64   env clock (s)
 ``action``            ``[S]``         int64     input; only deciding agents' entries are used
+``sample_noise``      ``[S, A]``      float32   Exp(1) draws for the collection policy's sampling
+                                                (:class:`~tipcue.rl.models.DecidingActor`), from
+                                                the adapter's own RNG (seeded by ``set_seed``)
 ``reward``            ``[S, 1]``      float64   (in ``next``) reward received during the step
 ====================  ==============  ========  ===============================================
 
@@ -27,10 +30,21 @@ only ~0.01 s, and reward sums over a decision must be exact.
 
 The adapter only translates; turning the resulting per-step rollout into per-agent decisions is
 :mod:`tipcue.rl.sequences`.
+
+**Exact resume.** :meth:`AsyncMultiAgentEnv.collection_state` serialises everything a collector
+worker holds for this env between two batches: the wrapped env mid-episode (a pickle: tipcue's env
+copies itself whole, MuJoCo data, events, targets, knowledge and RNG included), the adapter's last
+output (what the collector feeds the policy next), its pending seed and its sampling-noise RNG.
+:meth:`AsyncMultiAgentEnv.resume_from` makes the env's next reset restore that state and return
+that output instead of starting an episode, so a collector built around it continues the same
+episodes with the same samples: the policy's sampling noise comes from the env (``sample_noise``),
+not from the worker process's torch RNG, which a new collector consumes while it sets itself up.
+The state is a pickle: restore only states you made (the same trust as any checkpoint you load).
 """
 
 from __future__ import annotations
 
+import pickle
 from typing import Any, Callable
 
 import numpy as np
@@ -83,6 +97,7 @@ class AsyncMultiAgentEnv(EnvBase):
                     mask=Binary(n=S, shape=(S,), dtype=torch.bool, device=device),
                     dt=Unbounded(shape=(S, 1), dtype=torch.float64, device=device),
                     t=Unbounded(shape=(S, 1), dtype=torch.float64, device=device),
+                    sample_noise=Unbounded(shape=(S, A), dtype=torch.float32, device=device),
                     shape=(S,),
                     device=device,
                 )
@@ -116,6 +131,8 @@ class AsyncMultiAgentEnv(EnvBase):
             device=device,
         )
         self._seed: int | None = None
+        self._noise_rng = np.random.default_rng(0)
+        self._noise = np.zeros((S, A), np.float32)
         self._deciding = np.ones(S, bool)
         # preallocated numpy buffers (the per-step path is a handful of vector copies)
         self._obs = np.zeros((S, D), np.float32)
@@ -123,6 +140,7 @@ class AsyncMultiAgentEnv(EnvBase):
         self._dt = np.zeros((S, 1), np.float64)
         self._t = np.zeros((S, 1), np.float64)
         self._rew = np.zeros((S, 1), np.float64)
+        self._resume_state: bytes | None = None
 
     @property
     def base_env(self) -> Any:
@@ -132,11 +150,17 @@ class AsyncMultiAgentEnv(EnvBase):
     # -- EnvBase hooks -------------------------------------------------------------------
     def _set_seed(self, seed: int | None) -> None:
         self._seed = seed  # used by the next reset (PettingZoo seeds at reset)
+        if seed is not None:
+            self._noise_rng = np.random.default_rng([int(seed), 0x5EED])  # a stream apart from the env's
 
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs: Any) -> TensorDictBase:
-        obs, infos = self._env.reset(seed=self._seed)
-        self._seed = None
-        td = self._pack(obs, infos)
+        if self._resume_state is not None:
+            td = self._restore(self._resume_state)
+            self._resume_state = None
+        else:
+            obs, infos = self._env.reset(seed=self._seed)
+            self._seed = None
+            td = self._pack(obs, infos)
         false = torch.zeros(1, dtype=torch.bool, device=self.device)
         td.set("done", false)
         td.set("terminated", false.clone())
@@ -173,6 +197,51 @@ class AsyncMultiAgentEnv(EnvBase):
         td.set("done", torch.tensor([terminated or truncated], dtype=torch.bool, device=dev))
         return td
 
+    # -- exact resume ---------------------------------------------------------------------
+    _STATE_VERSION = 1
+
+    def collection_state(self) -> bytes:
+        """This env's whole state between two steps, and the torch RNG of this process (see the
+        module docstring); :meth:`resume_from` on a fresh adapter of the same env restores it."""
+        return pickle.dumps(
+            {
+                "version": self._STATE_VERSION,
+                "agents": self.agent_names,
+                "env": self._env,
+                "seed": self._seed,
+                "noise_rng": self._noise_rng,
+                "last_output": (self._obs, self._amask, self._deciding, self._dt, self._t, self._noise),
+            },
+            protocol=pickle.HIGHEST_PROTOCOL,
+        )
+
+    def resume_from(self, state: bytes) -> None:
+        """Make the next reset restore ``state`` (from :meth:`collection_state`) instead of starting
+        an episode; checked against this adapter's agents, observation and action sizes."""
+        if not isinstance(state, (bytes, bytearray)):
+            raise ValueError(f"resume_from needs the bytes of collection_state(), got {type(state).__name__}")
+        self._resume_state = bytes(state)
+
+    def _restore(self, blob: bytes) -> TensorDictBase:
+        state = pickle.loads(blob)
+        if not isinstance(state, dict) or state.get("version") != self._STATE_VERSION:
+            raise ValueError(
+                f"not an env state of format {self._STATE_VERSION} (from AsyncMultiAgentEnv.collection_state)"
+            )
+        obs, amask, deciding, dt, t, noise = state["last_output"]
+        if state["agents"] != self.agent_names or obs.shape != self._obs.shape or amask.shape != self._amask.shape:
+            raise ValueError(
+                f"the saved env state is of agents {state['agents']} with observations {obs.shape} and action "
+                f"masks {amask.shape}; this env has {self.agent_names}, {self._obs.shape} and {self._amask.shape}"
+            )
+        self._env.close()
+        self._env = state["env"]
+        self._seed = state["seed"]
+        self._noise_rng = state["noise_rng"]
+        self._obs[:], self._amask[:], self._dt[:], self._t[:], self._noise[:] = obs, amask, dt, t, noise
+        self._deciding = deciding.copy()
+        return self._tensors(self._deciding)
+
     # -- helpers --------------------------------------------------------------------------
     def _pack(self, obs: dict, infos: dict) -> TensorDictBase:
         S = self.n_agents
@@ -193,6 +262,13 @@ class AsyncMultiAgentEnv(EnvBase):
             dt[i, 0] = float(info.get("dt", 0.0))
             t[i, 0] = float(info.get("t", 0.0))
         self._deciding = deciding
+        self._noise = self._noise_rng.standard_exponential(self._noise.shape, dtype=np.float32)
+        return self._tensors(deciding)
+
+    def _tensors(self, deciding: np.ndarray) -> TensorDictBase:
+        """The group's tensors from the buffers of the last :meth:`_pack`."""
+        S = self.n_agents
+        o, m, dt, t = self._obs, self._amask, self._dt, self._t
         dev = self.device
         td = TensorDict(
             {
@@ -203,6 +279,7 @@ class AsyncMultiAgentEnv(EnvBase):
                         "mask": torch.from_numpy(deciding).to(dev),
                         "dt": torch.from_numpy(dt.copy()).to(dev),
                         "t": torch.from_numpy(t.copy()).to(dev),
+                        "sample_noise": torch.from_numpy(self._noise.copy()).to(dev),
                     },
                     batch_size=(S,),
                     device=dev,

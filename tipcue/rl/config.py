@@ -81,6 +81,10 @@ class PPOConfig:
     loggers: str = _f("csv,tensorboard", "comma list of csv | tensorboard")
     checkpoint_every: int = _f(5, "checkpoint every N batches (0 = only at the end)")
     keep_checkpoints: bool = _f(False, "also keep every checkpoint as checkpoints/ckpt_<batch>.pt")
+    save_env_state: bool = _f(
+        True, "checkpoints hold the collector envs' whole state, so a resumed run continues the same "
+        "episodes exactly (False: it starts fresh episodes)"
+    )
     progress: bool = _f(True, "tqdm progress bar")
     plot: bool = _f(True, "write learning_curve.png at the end")
     eval_episodes: int = _f(0, "evaluate the final policy (argmax) vs random on this many episodes")

@@ -3,7 +3,9 @@
 ``EnvFactory(kind, options, seed)()`` builds an :class:`~tipcue.rl.adapter.AsyncMultiAgentEnv`
 around either the toy env (``kind="toy"``, options are :class:`~tipcue.rl.toy.ToyConfig` fields)
 or the real one (``kind="tipcue"``, options are ``tipcue.EnvConfig`` fields, passed to
-``tipcue.parallel_env(**options)``). The real env is imported lazily, inside the call, so that
+``tipcue.parallel_env(**options)``). With ``resume_state`` (bytes of
+:meth:`~tipcue.rl.adapter.AsyncMultiAgentEnv.collection_state`) the env's first reset restores
+that state instead of starting an episode (the trainer's exact resume). The real env is imported lazily, inside the call, so that
 this module (and the whole RL stack) imports without it and nothing below ``tipcue.rl`` depends
 on ``tipcue.rl``.
 """
@@ -48,6 +50,7 @@ class EnvFactory:
     kind: str = "toy"
     options: dict[str, Any] = field(default_factory=dict)
     seed: int | None = None
+    resume_state: bytes | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
         if self.kind not in ENV_KINDS:
@@ -59,7 +62,13 @@ class EnvFactory:
         configure_torch()  # this runs in each collector worker, and in the trainer for an in-process env
         env = AsyncMultiAgentEnv(make_parallel_env(self.kind, self.options, self.seed))
         env.set_seed(self.seed)  # the first reset uses it
+        if self.resume_state is not None:
+            env.resume_from(self.resume_state)  # ... or restores this state instead
         return env
 
     def with_seed(self, seed: int | None) -> "EnvFactory":
         return EnvFactory(self.kind, dict(self.options), seed)
+
+    def resuming(self, state: bytes) -> "EnvFactory":
+        """The same env, whose first reset restores ``state`` (a collection_state())."""
+        return EnvFactory(self.kind, dict(self.options), self.seed, state)

@@ -86,11 +86,15 @@ class MaskedCategorical:
         self.mask = mask.bool()
         self.log_probs = torch.log_softmax(logits.masked_fill(~self.mask, float("-inf")), dim=-1)
 
-    def sample(self) -> torch.Tensor:
+    def sample(self, exp_noise: torch.Tensor | None = None) -> torch.Tensor:
+        """One action per row. ``exp_noise``: Exp(1) draws of the logits' shape to use (from the
+        env, see :class:`DecidingActor`); none = drawn from torch's RNG."""
         # Gumbel-max: argmax(log p + G), G ~ Gumbel(0, 1) = -log(Exp(1)); exact, and cheaper
         # than torch.multinomial for a few rows. Illegal actions stay at -inf.
         lp = self.log_probs
-        return (lp - torch.empty_like(lp).exponential_().log()).argmax(dim=-1)
+        if exp_noise is None:
+            exp_noise = torch.empty_like(lp).exponential_()
+        return (lp - exp_noise.log()).argmax(dim=-1)
 
     @property
     def mode(self) -> torch.Tensor:
@@ -144,10 +148,12 @@ class ActorCritic(nn.Module):
 class DecidingActor(TensorDictModuleBase):
     """Collection policy: samples actions for the agents that decide now, from the shared net.
 
-    Reads ``(group, "observation")``, ``(group, "action_mask")``, ``(group, "mask")``; writes
-    ``(group, "action")`` and ``(group, "action_log_prob")``. Under
-    ``set_exploration_type(ExplorationType.DETERMINISTIC / MODE)`` it takes the most likely
-    legal action instead of sampling.
+    Reads ``(group, "observation")``, ``(group, "action_mask")``, ``(group, "mask")`` and, where the
+    env provides it, ``(group, "sample_noise")`` (Exp(1) draws, one per action: tipcue's adapter
+    draws them from its own RNG, so the samples are part of the env's state and a restored env
+    continues them exactly); writes ``(group, "action")`` and ``(group, "action_log_prob")``. Under
+    ``set_exploration_type(ExplorationType.DETERMINISTIC / MODE)`` it takes the most likely legal
+    action instead of sampling.
     """
 
     def __init__(self, policy: PolicyNet, group: str = GROUP):
@@ -175,7 +181,10 @@ class DecidingActor(TensorDictModuleBase):
                 if exploration_type() in (ExplorationType.DETERMINISTIC, ExplorationType.MODE):
                     a = d.mode
                 else:
-                    a = d.sample()
+                    noise = tensordict.get((g, "sample_noise"), None)
+                    if noise is not None:
+                        noise = noise.reshape(-1, A).index_select(0, idx)
+                    a = d.sample(noise)
                 action.index_copy_(0, idx, a)
                 logp.index_copy_(0, idx, d.log_prob(a).to(torch.float32))
         tensordict.set((g, "action"), action.reshape(shape))

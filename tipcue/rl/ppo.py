@@ -17,12 +17,17 @@ cluster (``backend="ray"``, TorchRL ``RayCollector``). All give ``[W, T]`` batch
 Resume. A checkpoint is taken *after* collecting batch ``k`` and *before* training on it, and
 holds that batch's decision table with the model, optimizer, RNG states and counters; the end of
 a run writes a final (post-update) checkpoint. ``--resume`` reloads it and first performs update
-``k``, bit-for-bit the update the killed run was doing (test_rl_checkpoint). Environment state
-lives in the collector workers (MuJoCo, in other processes) and is not serialisable in general
-(TorchRL's collectors say the same), so collection then restarts with fresh episodes seeded from
-``seed`` and the resume count; the decisions carried over at the checkpoint cannot complete in
-those new episodes and are dropped (counted in ``seq/dropped_on_resume``; at most one per agent
-and env). Logs are cut back to the checkpoint's step so curves do not double up.
+``k``, bit-for-bit the update the killed run was doing (test_rl_checkpoint). With
+``save_env_state`` (the default) the checkpoint also holds every collector env's whole state
+between two batches (:meth:`~tipcue.rl.adapter.AsyncMultiAgentEnv.collection_state`: the env
+mid-episode, the collector's next input, the RNG of the policy's sampling noise), fetched from the worker
+processes or Ray actors while they wait for the next batch; the resumed run builds its collector
+around envs that restore those states, so it continues the same episodes and collects the same
+batches as a run that was never stopped (test_rl_exact_resume), and the decisions carried over at
+the checkpoint complete. Without it (or when the collector layout changed: another ``workers``,
+``backend`` or ``ray_collectors``), collection restarts with fresh episodes seeded from ``seed``
+and the resume count, and the carried decisions are dropped (``seq/dropped_on_resume``; at most
+one per agent and env). Logs are cut back to the checkpoint's step so curves do not double up.
 """
 
 from __future__ import annotations
@@ -74,6 +79,13 @@ def env_options(cfg: PPOConfig) -> dict[str, Any]:
 
 def env_factory(cfg: PPOConfig, seed: int | None = None) -> EnvFactory:
     return EnvFactory(cfg.env, env_options(cfg), seed)
+
+
+def ray_node_id(actor) -> str:
+    """The id of the Ray node a remote collector (actor) runs on."""
+    import ray
+
+    return ray.get(actor.__ray_call__.remote(lambda _self: ray.get_runtime_context().get_node_id()))
 
 
 class EpisodeTracker:
@@ -209,6 +221,9 @@ class PPOTrainer:
         self.collector = None
         self.logger = None
         self.dropped_on_resume = 0
+        self.resume_env_states: list[bytes] | None = None  # set by run() for an exact resume
+        self.collector_nodes: list[str] = []  # ray: the node of each remote collector (batch row order)
+        self.resume_note = ""
         if self.state_in is not None:
             self._load(self.state_in)
 
@@ -249,7 +264,33 @@ class PPOTrainer:
             "tracker": self.tracker.state_dict(),
             "pending": None if self.pending is None else self.pending.to_dict(),
             "pending_info": dict(self.pending_info) if self.pending is not None else None,
+            "collection": self._collection_state(),
         }
+
+    def collector_layout(self) -> list:
+        """What a saved env state belongs to: the backend and its number of envs."""
+        cfg = self.cfg
+        if cfg.backend == "ray":
+            return ["ray", int(cfg.ray_collectors)]
+        return ["local", int(cfg.workers)]
+
+    def _collection_state(self) -> dict | None:
+        """Every collector env's state (``save_env_state``), or None without a running collector.
+        Called between batches, while the workers wait: what they return is where they stand."""
+        if not self.cfg.save_env_state:
+            return None
+        if self.collector is None:  # not collected this session: the states it resumed from still hold
+            if self.resume_env_states is None:
+                return None
+            blobs = self.resume_env_states
+            envs = [torch.frombuffer(bytearray(b), dtype=torch.uint8) for b in blobs]
+            return {"layout": self.collector_layout(), "envs": envs}
+        if self.cfg.backend == "ray" or self.cfg.workers > 0:
+            blobs = self.collector.map_fn("env.collection_state")
+        else:
+            blobs = [self.collector.env.collection_state()]
+        envs = [torch.frombuffer(bytearray(b), dtype=torch.uint8) for b in blobs]
+        return {"layout": self.collector_layout(), "envs": envs}
 
     def _load(self, s: dict) -> None:
         self.model.load_state_dict(s["model"])
@@ -286,13 +327,20 @@ class PPOTrainer:
 
     def make_collector(self):
         """This session's collector: :meth:`_ray_collector` (``backend="ray"``), :meth:`_in_process_collector`
-        (``workers <= 0``) or :meth:`_worker_collector` (``workers`` processes)."""
+        (``workers <= 0``) or :meth:`_worker_collector` (``workers`` processes). On an exact resume its
+        envs restore the checkpoint's states (and are not seeded again)."""
         cfg, seed = self.cfg, self._session_seed()
         if cfg.backend == "ray":
             return self._ray_collector(seed)
         if cfg.workers <= 0:
             return self._in_process_collector(seed)
         return self._worker_collector(seed)
+
+    def _env_factories(self, seed: int, n: int) -> list[EnvFactory]:
+        factories = [env_factory(self.cfg, seed + i) for i in range(n)]
+        if self.resume_env_states is not None:
+            factories = [f.resuming(b) for f, b in zip(factories, self.resume_env_states, strict=True)]
+        return factories
 
     def _ray_collector(self, seed: int):
         """TorchRL's RayCollector: ``ray_collectors`` remote collectors (one env each)."""
@@ -302,7 +350,7 @@ class PPOTrainer:
         cfg = self.cfg
         n = cfg.ray_collectors
         col = RayCollector(
-            [env_factory(cfg, seed + i) for i in range(n)],
+            self._env_factories(seed, n),
             policy=self.actor,
             frames_per_batch=max(n, cfg.frames_per_batch // n * n),
             total_frames=1 << 62,  # RayCollector has no "unbounded" (-1); we stop ourselves
@@ -316,8 +364,12 @@ class PPOTrainer:
                 "memory": int(cfg.ray_memory_gb * 1024**3),
             },
         )
-        col.set_seed(seed)
+        if self.resume_env_states is None:
+            col.set_seed(seed)
         col.update_policy_weights_(self.actor)  # initialise the Ray weight sync
+        self.collector_nodes = [
+            ray_node_id(c) for c in col.remote_collectors
+        ]
         return col
 
     def _in_process_collector(self, seed: int):
@@ -326,14 +378,14 @@ class PPOTrainer:
 
         cfg = self.cfg
         col = Collector(
-            env_factory(cfg, seed)(),
+            self._env_factories(seed, 1)[0](),
             self.actor,
             frames_per_batch=cfg.frames_per_batch,
             total_frames=-1,
             auto_register_policy_transforms=False,
         )
         # the env's first reset is seeded by the factory; sampling uses this process's RNG
-        if self.counters["sessions"] > 0:
+        if self.counters["sessions"] > 0 and self.resume_env_states is None:
             torch.manual_seed(seed)
         return col
 
@@ -345,7 +397,7 @@ class PPOTrainer:
         cfg = self.cfg
         W = cfg.workers
         col = MultiSyncCollector(
-            [env_factory(cfg, seed + i) for i in range(W)],
+            self._env_factories(seed, W),
             self.actor,
             frames_per_batch=max(W, cfg.frames_per_batch // W * W),
             total_frames=-1,
@@ -355,7 +407,8 @@ class PPOTrainer:
             weight_sync_schemes={"policy": SharedMemWeightSyncScheme(atomic=True)},
             num_threads=cfg.threads,  # (it would otherwise lower this process to 1 thread)
         )
-        col.set_seed(seed)
+        if self.resume_env_states is None:
+            col.set_seed(seed)
         return col
 
     # -- learning -------------------------------------------------------------------------------
@@ -532,6 +585,10 @@ class PPOTrainer:
         self._log(metrics, step=self.counters["decisions"])
         return metrics
 
+    def _next_batch(self, it) -> TensorDictBase:
+        """The collector's next ``[W, T]`` batch (one place, so a test can record them)."""
+        return next(it)
+
     def collector_update_weights(self) -> None:
         if self.collector is not None:
             self.collector.update_policy_weights_()
@@ -544,8 +601,18 @@ class PPOTrainer:
         self.logger = self._make_logger(resume_step)
         if resumed:
             self.counters["sessions"] += 1
-            self.dropped_on_resume = self.sequencer.flush()  # envs restart: carried decisions lost
-            self.tracker.reset()
+            saved = self.state_in.get("collection")
+            if saved is not None and list(saved["layout"]) == self.collector_layout():
+                self.resume_env_states = [t.numpy().tobytes() for t in saved["envs"]]
+                self.resume_note = f"exact resume: {len(saved['envs'])} env(s) continue their episodes"
+            else:
+                self.dropped_on_resume = self.sequencer.flush()  # envs restart: carried decisions lost
+                self.tracker.reset()
+                why = ("the checkpoint holds no env state" if saved is None else
+                       f"the collector changed ({saved['layout']} -> {self.collector_layout()})")
+                self.resume_note = (f"fresh episodes ({why}); {self.dropped_on_resume} carried decision(s) dropped")
+                if saved is not None:
+                    warnings.warn(f"resume: {self.resume_note}", stacklevel=2)
         try:
             from tqdm.auto import tqdm
         except ImportError:  # pragma: no cover
@@ -569,13 +636,14 @@ class PPOTrainer:
 
             if more():
                 self.collector = self.make_collector()
+                self.resume_env_states = None  # restored: from now on the collector's envs hold the state
                 it = iter(self.collector)
             while more():
                 t0 = time.perf_counter()
                 in_process = cfg.backend == "local" and cfg.workers <= 0
                 # The env steps in this process while collecting (see tipcue.rl.process).
                 with torch_threads(cfg.collect_threads if in_process else cfg.threads, after=cfg.threads):
-                    batch = next(it)
+                    batch = self._next_batch(it)
                 if batch.ndim == 1:
                     batch = batch.unsqueeze(0)
                 collect_s = time.perf_counter() - t0
@@ -618,5 +686,6 @@ class PPOTrainer:
             if self.collector is not None:
                 self.collector.shutdown()
                 self.collector = None
-        summary = {"run_dir": str(self.run_dir), "counters": dict(self.counters), "last": last}
+        summary = {"run_dir": str(self.run_dir), "counters": dict(self.counters), "last": last,
+                   "resume_note": self.resume_note, "collector_nodes": list(self.collector_nodes)}
         return summary
