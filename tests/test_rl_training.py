@@ -86,11 +86,11 @@ def test_cli_help_and_presets():
     assert PRESETS["ring12"]["n_satellites"] == 12
 
 
-def test_ray_collection_if_ray_is_installed(tmp_path):
-    """TorchRL RayCollector on a local Ray (optional: skipped where ray is not installed)."""
-    import pytest
+def test_ray_collection_on_a_local_ray(tmp_path):
+    """TorchRL RayCollector on a local one-node Ray (ray comes with the test extra; the two-node
+    cluster is tests/test_ray_cluster.py)."""
+    import ray
 
-    ray = pytest.importorskip("ray")
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False,
              runtime_env={"env_vars": {"PYTHONPATH": str(ROOT)}})
     try:

@@ -16,6 +16,7 @@ Modules
 ``checkpoint``  atomic checkpoints, :func:`load_policy` for rollouts
 ``evaluate``    PettingZoo-loop evaluation of policies
 ``plotting``    learning-curve PNG from the CSV logs
+``ray_local``   :func:`local_cluster` -- a multi-node Ray cluster on this machine (loopback)
 """
 
 from __future__ import annotations
@@ -37,6 +38,7 @@ _EXPORTS = {
     "PRESETS": "config",
     "make_config": "config",
     "PPOTrainer": "ppo",
+    "local_cluster": "ray_local",
     "load_policy": "checkpoint",
     "save_checkpoint": "checkpoint",
     "load_checkpoint": "checkpoint",
