@@ -216,3 +216,22 @@ def test_hand_made_batch_and_contract_violation():
         seq(again)
     assert seq.flush() == 1
     seq(again)
+
+
+def test_reward_sharing_mixes_each_agent_with_the_mean_and_keeps_the_team_total():
+    from tipcue.rl.ppo import share_rewards
+
+    gen = torch.Generator().manual_seed(0)
+    W, T, S = 2, 5, 4
+    r = torch.rand(W, T, S, 1, generator=gen, dtype=torch.float64) * (torch.rand(W, T, S, 1, generator=gen) < 0.3)
+    batch = TensorDict({"next": TensorDict({"agents": TensorDict({"reward": r.clone()}, batch_size=(W, T, S))},
+                                           batch_size=(W, T))}, batch_size=(W, T))
+    for x in (0.0, 0.25, 1.0):
+        got = share_rewards(batch, x)["next", "agents", "reward"]
+        for w in range(W):
+            for t in range(T):
+                mean = sum(float(r[w, t, j, 0]) for j in range(S)) / S
+                for i in range(S):
+                    assert float(got[w, t, i, 0]) == pytest.approx((1 - x) * float(r[w, t, i, 0]) + x * mean, abs=1e-15)
+        torch.testing.assert_close(got.sum(-2), r.sum(-2), rtol=0, atol=1e-12)
+    assert torch.equal(batch["next", "agents", "reward"], r)  # the collected batch is left as it is

@@ -68,6 +68,10 @@ class PPOConfig:
     vf_coef: float = _f(0.5, "value loss coefficient")
     vf_loss_clip: float | None = _f(None, "clamp each squared value error at this (RLlib vf_clip_param)")
     ent_coef: float = _f(0.0, "entropy bonus coefficient")
+    reward_sharing: float = _f(
+        0.0, "train on (1 - x) r_i + x mean_j r_j: each satellite's reward mixed with the constellation's "
+        "mean per step (0 = its own, the paper; the env's rewards and the logged episode totals are unchanged)"
+    )
     kl_coef: float = _f(0.0, "initial KL penalty coefficient (0 = off)")
     kl_target: float = _f(0.01, "KL target for the adaptive KL coefficient")
     target_kl_stop: float | None = _f(None, "stop the epochs of a batch when approx KL exceeds 1.5 x this")
@@ -219,6 +223,7 @@ def _validate(cfg: PPOConfig) -> None:
     check(cfg.epochs >= 1, "epochs", ">= 1")
     check(cfg.minibatch_size >= 2, "minibatch_size", ">= 2")
     check(cfg.kl_coef >= 0, "kl_coef", ">= 0")
+    check(0.0 <= cfg.reward_sharing <= 1.0, "reward_sharing", "in [0, 1]")
     check(cfg.threads >= 1, "threads", ">= 1")
     check(cfg.collect_threads >= 1, "collect_threads", ">= 1")
     check(cfg.checkpoint_every >= 0, "checkpoint_every", ">= 0")

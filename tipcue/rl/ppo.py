@@ -81,6 +81,19 @@ def env_factory(cfg: PPOConfig, seed: int | None = None) -> EnvFactory:
     return EnvFactory(cfg.env, env_options(cfg), seed)
 
 
+def share_rewards(batch: TensorDictBase, sharing: float) -> TensorDictBase:
+    """The batch with each agent's per-step reward mixed with the agents' mean, ``(1 - sharing) r_i
+    + sharing * mean_j r_j`` (``PPOConfig.reward_sharing``); the team's total per step is kept."""
+    if sharing == 0.0:
+        return batch
+    key = ("next", GROUP, "reward")
+    r = batch.get(key)  # [..., S, 1]
+    mixed = (1.0 - sharing) * r + sharing * r.mean(dim=-2, keepdim=True)
+    out = batch.clone(recurse=False)
+    out.set(key, mixed)
+    return out
+
+
 def ray_node_id(actor) -> str:
     """The id of the Ray node a remote collector (actor) runs on."""
     import ray
@@ -647,7 +660,7 @@ class PPOTrainer:
                 if batch.ndim == 1:
                     batch = batch.unsqueeze(0)
                 collect_s = time.perf_counter() - t0
-                table = self.sequencer(batch)
+                table = self.sequencer(share_rewards(batch, cfg.reward_sharing))
                 finished = self.tracker(batch)
                 self.counters["frames"] += batch.numel()
                 self.counters["iteration"] += 1
