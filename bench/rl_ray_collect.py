@@ -1,12 +1,17 @@
-"""Collection on Ray with TorchRL's RayCollector, end to end, on a local Ray instance.
+"""Collection on Ray with TorchRL's RayCollector, end to end: on a local Ray instance, on a
+multi-node Ray cluster started on this machine (``--local-nodes K``: a head and K - 1 more nodes,
+each its own raylet, on loopback; :func:`tipcue.rl.ray_local.local_cluster`), or on a cluster you
+started (``--address``).
 
-Ray is optional (not a tipcue dependency): ``pip install "ray[default]"``. This script starts a
-local Ray (or joins ``--address``), runs ``--collectors`` remote TorchRL collectors on the toy env
-(or the real one with ``--env tipcue``), turns their stacked ``[C, T]`` batches into decision
-sequences, trains PPO on them and pushes the weights back, exactly as ``train/ppo.py --backend
-ray`` does (it *is* that code path: ``PPOTrainer`` with ``backend="ray"``). Prints one JSON line.
+It runs ``--collectors`` remote TorchRL collectors on the toy env (or the real one with ``--env
+tipcue``: the smoke preset), turns their stacked ``[C, T]`` batches into decision sequences,
+trains PPO on them and pushes the weights back, exactly as ``train/ppo.py --backend ray`` does
+(it *is* that code path: ``PPOTrainer`` with ``backend="ray"``). ``--compare-local`` also runs the
+same batches with ``--workers C`` local processes (``MultiSyncCollector``), one after the other in
+the same run. Prints one JSON line per case; needs ray (``pip install "tipcue[ray]"``).
 
-    python bench/rl_ray_collect.py                       # local Ray, 2 collectors, toy env
+    python bench/rl_ray_collect.py                                  # local Ray, 2 collectors, toy env
+    python bench/rl_ray_collect.py --env tipcue --local-nodes 2 --compare-local
     python bench/rl_ray_collect.py --address auto --collectors 30 --env tipcue
 
 On a cluster the same thing from the training script::
@@ -17,66 +22,88 @@ On a cluster the same thing from the training script::
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import sys
 import tempfile
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
 
 
-def main() -> int:
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--address", default=None, help="Ray address; default: start a local Ray")
-    p.add_argument("--collectors", type=int, default=2)
-    p.add_argument("--cpus-per-collector", type=float, default=1.0)
-    p.add_argument("--env", default="toy", choices=["toy", "tipcue"])
-    p.add_argument("--frames-per-batch", type=int, default=1024)
-    p.add_argument("--batches", type=int, default=6)
-    a = p.parse_args()
-    try:
-        import ray
-    except ImportError:
-        print(json.dumps({"case": "ray_collect", "skipped": "ray is not installed"}))
-        return 0
+def run_case(a, backend: str) -> dict:
     from tipcue.rl.config import make_config
+    from tipcue.rl.plotting import read_scalar
     from tipcue.rl.ppo import PPOTrainer
 
-    if a.address is None:
-        # a small local instance: no dashboard, and workers can import this checkout
-        ray.init(num_cpus=max(2, a.collectors), include_dashboard=False,
-                 runtime_env={"env_vars": {"PYTHONPATH": str(Path(__file__).resolve().parent.parent)}},
-                 log_to_driver=False)
     preset = "toy" if a.env == "toy" else "smoke"
+    extra = (dict(backend="ray", ray_address=a.address, ray_collectors=a.collectors,
+                  ray_cpus_per_collector=a.cpus_per_collector, ray_memory_gb=0.5)
+             if backend == "ray" else dict(backend="local", workers=a.collectors))
     with tempfile.TemporaryDirectory() as run_dir:
         cfg = make_config(
-            preset, backend="ray", ray_address=a.address, ray_collectors=a.collectors,
-            ray_cpus_per_collector=a.cpus_per_collector, ray_memory_gb=0.5,
-            frames_per_batch=a.frames_per_batch, total_frames=a.frames_per_batch * a.batches,
-            run_dir=run_dir, progress=False, loggers="csv", checkpoint_every=0, plot=False,
+            preset, frames_per_batch=a.frames_per_batch, total_frames=a.frames_per_batch * a.batches,
+            run_dir=run_dir, progress=False, loggers="csv", checkpoint_every=0, plot=False, **extra,
         )
         trainer = PPOTrainer(cfg)
         t0 = time.perf_counter()
         summary = trainer.run()
         wall = time.perf_counter() - t0
-        from tipcue.rl.plotting import read_scalar
-
         _, it_s = read_scalar(run_dir, "time/iteration_s")
         _, n_dec = read_scalar(run_dir, "decision/count")
         steady = float(n_dec[1:].sum() / it_s[1:].sum()) if len(it_s) > 1 else None
     c = summary["counters"]
     last = summary["last"]
-    print(json.dumps({
-        "case": "ray_collect", "env": a.env, "collectors": a.collectors,
+    nodes = summary["collector_nodes"]
+    return {
+        "case": "ray_collect" if backend == "ray" else "local_workers", "env": a.env,
+        "collectors": a.collectors, "nodes": len(set(nodes)) if nodes else 1,
         "batches": c["iteration"], "frames": c["frames"], "decisions": c["decisions"],
         "wall_s": round(wall, 2), "decisions_per_s": round(c["decisions"] / wall, 1),
         "steady_decisions_per_s": None if steady is None else round(steady, 1),
         "lanes": int(trainer.sequencer.carry.shape[0]),
         "last_episode_reward_mean_100": last.get("episode/reward_mean_100"),
         "loss_finite": all(v == v for k, v in last.items() if k.startswith("loss/")),
-    }))
+    }
+
+
+def main() -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--address", default=None, help="Ray address; default: start a local Ray")
+    p.add_argument("--local-nodes", type=int, default=0,
+                   help="start a Ray cluster of this many nodes on this machine (loopback)")
+    p.add_argument("--collectors", type=int, default=2)
+    p.add_argument("--cpus-per-collector", type=float, default=1.0)
+    p.add_argument("--env", default="toy", choices=["toy", "tipcue"])
+    p.add_argument("--frames-per-batch", type=int, default=1024)
+    p.add_argument("--batches", type=int, default=6)
+    p.add_argument("--compare-local", action="store_true", help="also run --workers COLLECTORS locally")
+    a = p.parse_args()
+    try:
+        import ray
+    except ImportError:
+        print(json.dumps({"case": "ray_collect", "skipped": "ray is not installed"}))
+        return 0
+    if a.local_nodes and a.address:
+        p.error("--local-nodes starts its own cluster: do not give --address too")
+    if a.local_nodes:
+        from tipcue.rl.ray_local import local_cluster
+
+        per_node = max(1, round(a.collectors * a.cpus_per_collector / a.local_nodes))
+        ctx = local_cluster(nodes=a.local_nodes, cpus_per_node=per_node)
+    elif a.address is None:  # a small local instance: no dashboard, workers import this checkout
+        ctx = contextlib.nullcontext(ray.init(
+            num_cpus=max(2, a.collectors), include_dashboard=False, log_to_driver=False,
+            runtime_env={"env_vars": {"PYTHONPATH": str(ROOT)}}))
+    else:
+        ctx = contextlib.nullcontext()
+    with ctx:
+        print(json.dumps(run_case(a, "ray")), flush=True)
     ray.shutdown()
+    if a.compare_local:
+        print(json.dumps(run_case(a, "local")), flush=True)
     return 0
 
 

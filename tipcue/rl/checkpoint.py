@@ -7,8 +7,11 @@ sees either the previous checkpoint or the new one, never a half-written file.
 
 What the trainer stores (see :mod:`tipcue.rl.ppo`): format version, config, counters, model and
 optimizer state, RNG states (torch global, the trainer's shuffling generator, Python, numpy),
-the decision sequencer's carried-over decisions, the episode tracker, and, for a checkpoint
-taken between collecting and training on a batch, that batch's decision table.
+the decision sequencer's carried-over decisions, the episode tracker, for a checkpoint taken
+between collecting and training on a batch, that batch's decision table, and (``save_env_state``)
+every collector env's state as a uint8 tensor (a pickle made by
+:meth:`~tipcue.rl.adapter.AsyncMultiAgentEnv.collection_state`; a resume unpickles it, so load only
+checkpoints you trust, as with any pickle).
 
 :func:`load_policy` gives a callable for PettingZoo loops (``actions = policy(obs, infos)``),
 which is what ``tipcue rollout --policy checkpoint:PATH`` needs.
