@@ -143,8 +143,6 @@ def _episode(job):
     env_opts, policy, seed = job
     key = (json.dumps(env_opts, sort_keys=True), policy)
     if key not in _WORKER:
-        import dataclasses
-
         import tipcue
 
         if policy.startswith("checkpoint"):

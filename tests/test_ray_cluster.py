@@ -9,22 +9,11 @@ from __future__ import annotations
 import pytest
 import ray
 import torch
+from recording import RecordingTrainer, comparable
 
 from tipcue.rl.checkpoint import load_checkpoint
 from tipcue.rl.config import make_config
-from tipcue.rl.ppo import PPOTrainer
 from tipcue.rl.ray_local import local_cluster
-
-
-class RecordingTrainer(PPOTrainer):
-    def __init__(self, *a, **k):
-        super().__init__(*a, **k)
-        self.batches = []
-
-    def _next_batch(self, it):
-        batch = super()._next_batch(it)
-        self.batches.append(batch.clone())
-        return batch
 
 
 @pytest.fixture(scope="module")
@@ -66,8 +55,7 @@ def test_ppo_on_two_nodes_collects_from_both_and_resumes_exactly(two_node_cluste
     resumed.run()
     assert resumed.resume_note.startswith("exact resume")
     assert len(resumed.batches) == 1
-    got = resumed.batches[0].exclude("collector", ("next", "collector"))
-    want = ref.batches[2].exclude("collector", ("next", "collector"))
+    got, want = comparable(resumed.batches[0]), comparable(ref.batches[2])
     for key in want.keys(True, True):
         assert torch.equal(got[key], want[key]), key
     flat = lambda m: torch.cat([p.detach().flatten() for p in m.parameters()])  # noqa: E731

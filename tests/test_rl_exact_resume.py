@@ -7,6 +7,7 @@ import shutil
 
 import pytest
 import torch
+from recording import RecordingTrainer, comparable
 
 from tipcue.rl.checkpoint import load_checkpoint
 from tipcue.rl.config import make_config
@@ -16,24 +17,6 @@ from tipcue.rl.ppo import PPOTrainer
 # decisions carried over to the next batch: a resume that lost the episodes would show.
 KW = dict(frames_per_batch=256, total_frames=6 * 256, checkpoint_every=1, keep_checkpoints=True,
           progress=False, loggers="csv", seed=11)
-
-
-class RecordingTrainer(PPOTrainer):
-    """Keeps every collected batch (a copy), in order."""
-
-    def __init__(self, *a, **k):
-        super().__init__(*a, **k)
-        self.batches = []
-
-    def _next_batch(self, it):
-        batch = super()._next_batch(it)
-        self.batches.append(batch.clone())
-        return batch
-
-
-def _comparable(batch):
-    # TorchRL's trajectory ids are its own bookkeeping (a new collector numbers afresh)
-    return batch.exclude("collector", ("next", "collector"))
 
 
 def flat(module):
@@ -57,7 +40,7 @@ def test_resumed_batches_equal_those_of_an_uninterrupted_run(tmp_path, workers, 
         first.run(max_iterations=3)
         n_before = 3
         for a, b in zip(first.batches, ref.batches):
-            assert (_comparable(a) == _comparable(b)).all()
+            assert (comparable(a) == comparable(b)).all()
     state = load_checkpoint(run / "checkpoint.pt")
     assert state["collection"]["layout"] == ["local", workers]
     assert len(state["collection"]["envs"]) == max(workers, 1)
@@ -69,7 +52,7 @@ def test_resumed_batches_equal_those_of_an_uninterrupted_run(tmp_path, workers, 
     assert resumed.resume_note.startswith("exact resume") and resumed.dropped_on_resume == 0
     assert len(resumed.batches) == 6 - n_before
     for got, want in zip(resumed.batches, ref.batches[n_before:]):
-        got, want = _comparable(got), _comparable(want)
+        got, want = comparable(got), comparable(want)
         assert set(got.keys(True, True)) == set(want.keys(True, True))
         for key in want.keys(True, True):
             assert torch.equal(got[key], want[key]), key
