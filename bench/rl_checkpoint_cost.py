@@ -34,40 +34,32 @@ def env_states(reps: int) -> None:
 
     env = AsyncMultiAgentEnv(make_parallel_env("tipcue", {"n_satellites": 6, "episode_orbits": 15,
                                                           "target_rate_per_hour": 1000}, 7))
+    episode_s = env.base_env.sim.episode_s
+    marks = [(0.0, "start"), (0.25, "1/4"), (0.5, "1/2"), (0.75, "3/4")]  # by simulated time
     policy = make_policy("greedy")
+
+    def measure(at: str, step: int, t_s: float) -> None:
+        times, blob = [], b""
+        for _ in range(reps):
+            t0 = time.perf_counter()
+            blob = env.collection_state()
+            times.append(time.perf_counter() - t0)
+        print(json.dumps({"case": "env_state", "at": at, "step": step, "t_s": round(t_s, 1),
+                          "bytes": len(blob), "ms": round(1e3 * statistics.median(times), 2)}), flush=True)
+
     td = env.reset()
-    steps = []
-    while True:  # one whole episode first, to know its length
+    step = 0
+    while True:
+        t_s = float(td["agents", "t"].max())
+        while marks and t_s >= marks[0][0] * episode_s:
+            measure(marks.pop(0)[1], step, t_s)
         g = td["agents"]
         act = policy(g["observation"].numpy(), {"action_mask": g["action_mask"].numpy()})
         td["agents", "action"] = torch.as_tensor(act)
         out = env.step(td)["next"]
-        steps.append(out)
-        if bool(out["done"]):
-            break
-        td = out
-    n = len(steps)
-    marks = {0: "start", n // 4: "1/4", n // 2: "1/2", 3 * n // 4: "3/4", n - 1: "end"}
-    # the same episode again (same seed), saving its state at the marks
-    env2 = AsyncMultiAgentEnv(make_parallel_env("tipcue", {"n_satellites": 6, "episode_orbits": 15,
-                                                           "target_rate_per_hour": 1000}, 7))
-    td = env2.reset()
-    k = 0
-    while True:
-        if k in marks:
-            times, blob = [], b""
-            for _ in range(reps):
-                t0 = time.perf_counter()
-                blob = env2.collection_state()
-                times.append(time.perf_counter() - t0)
-            print(json.dumps({"case": "env_state", "at": marks[k], "step": k, "steps": n,
-                              "bytes": len(blob), "ms": round(1e3 * statistics.median(times), 2)}), flush=True)
-        g = td["agents"]
-        act = policy(g["observation"].numpy(), {"action_mask": g["action_mask"].numpy()})
-        td["agents", "action"] = torch.as_tensor(act)
-        out = env2.step(td)["next"]
-        k += 1
-        if bool(out["done"]) or k >= n:
+        step += 1
+        if bool(out["done"]):  # the state after the last step
+            measure("end", step, float(out["agents", "t"].max()))
             break
         td = out
 

@@ -201,8 +201,8 @@ class AsyncMultiAgentEnv(EnvBase):
     _STATE_VERSION = 1
 
     def collection_state(self) -> bytes:
-        """This env's whole state between two steps, and the torch RNG of this process (see the
-        module docstring); :meth:`resume_from` on a fresh adapter of the same env restores it."""
+        """This env's whole state between two steps (see the module docstring);
+        :meth:`resume_from` on a fresh adapter of the same env restores it."""
         return pickle.dumps(
             {
                 "version": self._STATE_VERSION,

@@ -5,9 +5,9 @@ around either the toy env (``kind="toy"``, options are :class:`~tipcue.rl.toy.To
 or the real one (``kind="tipcue"``, options are ``tipcue.EnvConfig`` fields, passed to
 ``tipcue.parallel_env(**options)``). With ``resume_state`` (bytes of
 :meth:`~tipcue.rl.adapter.AsyncMultiAgentEnv.collection_state`) the env's first reset restores
-that state instead of starting an episode (the trainer's exact resume). The real env is imported lazily, inside the call, so that
-this module (and the whole RL stack) imports without it and nothing below ``tipcue.rl`` depends
-on ``tipcue.rl``.
+that state instead of starting an episode (the trainer's exact resume). The real env is imported
+lazily, inside the call, so that this module (and the whole RL stack) imports without it and
+nothing below ``tipcue.rl`` depends on ``tipcue.rl``.
 """
 
 from __future__ import annotations

@@ -293,15 +293,13 @@ class PPOTrainer:
         if not self.cfg.save_env_state:
             return None
         if self.collector is None:  # not collected this session: the states it resumed from still hold
-            if self.resume_env_states is None:
-                return None
             blobs = self.resume_env_states
-            envs = [torch.frombuffer(bytearray(b), dtype=torch.uint8) for b in blobs]
-            return {"layout": self.collector_layout(), "envs": envs}
-        if self.cfg.backend == "ray" or self.cfg.workers > 0:
+        elif self.cfg.backend == "ray" or self.cfg.workers > 0:
             blobs = self.collector.map_fn("env.collection_state")
         else:
             blobs = [self.collector.env.collection_state()]
+        if blobs is None:
+            return None
         envs = [torch.frombuffer(bytearray(b), dtype=torch.uint8) for b in blobs]
         return {"layout": self.collector_layout(), "envs": envs}
 
@@ -380,9 +378,7 @@ class PPOTrainer:
         if self.resume_env_states is None:
             col.set_seed(seed)
         col.update_policy_weights_(self.actor)  # initialise the Ray weight sync
-        self.collector_nodes = [
-            ray_node_id(c) for c in col.remote_collectors
-        ]
+        self.collector_nodes = [ray_node_id(c) for c in col.remote_collectors]
         return col
 
     def _in_process_collector(self, seed: int):
@@ -397,9 +393,8 @@ class PPOTrainer:
             total_frames=-1,
             auto_register_policy_transforms=False,
         )
-        # the env's first reset is seeded by the factory; sampling uses this process's RNG
-        if self.counters["sessions"] > 0 and self.resume_env_states is None:
-            torch.manual_seed(seed)
+        # the env's first reset is seeded by the factory, and so is the policy's sampling noise
+        # (the adapter's sample_noise): this process's torch RNG plays no part in collection
         return col
 
     def _worker_collector(self, seed: int):

@@ -38,14 +38,14 @@ def local_cluster(nodes: int = 2, cpus_per_node: int = 1, object_store_mb: int =
         raise ValueError(f"local_cluster: cpus_per_node must be an int >= 1, got {cpus_per_node!r}")
     if object_store_mb < 80:  # Ray refuses an object store below 75 MiB
         raise ValueError(f"local_cluster: object_store_mb must be >= 80, got {object_store_mb!r}")
-    saved_env = os.environ.get(_LOOPBACK_ENV)
-    os.environ[_LOOPBACK_ENV] = "0"
     import ray
     import ray._private.ray_constants as ray_constants
     from ray.cluster_utils import Cluster
 
     if ray.is_initialized():
         raise RuntimeError("local_cluster: this process is already connected to Ray (ray.shutdown() first)")
+    saved_env = os.environ.get(_LOOPBACK_ENV)
+    os.environ[_LOOPBACK_ENV] = "0"  # read by the Ray processes started below
     saved_flag = ray_constants.ENABLE_RAY_CLUSTER
     ray_constants.ENABLE_RAY_CLUSTER = False  # this process too (the module may have been imported before)
     node = dict(num_cpus=cpus_per_node, object_store_memory=int(object_store_mb) * 1024**2)
