@@ -53,6 +53,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--lr", type=float, default=1e-3)
     p.add_argument("--minibatch-size", type=int, default=1024)
     p.add_argument("--value-coef", type=float, default=1.0)
+    p.add_argument("--value-hidden", default=None, help="value net hidden sizes (default: the preset's, or --hidden)")
+    p.add_argument("--policy-arch", choices=["mlp", "slots"], default=None,
+                   help="policy network (default: the preset's; tipcue.rl.models)")
+    p.add_argument("--teacher-data", metavar="NPZ", default=None,
+                   help="the teacher's decisions: read from NPZ if it exists (same teacher, env and seeds), "
+                        "else collected and written there")
     p.add_argument("--out", required=True, help="checkpoint file to write (a report JSON goes beside it)")
     return p
 
@@ -62,7 +68,7 @@ def main(argv=None) -> int:
     import torch
 
     from tipcue.policies import make_policy
-    from tipcue.rl.bc import clone, collect_teacher_data, save_cloned
+    from tipcue.rl.bc import TeacherData, clone, collect_teacher_data, save_cloned
     from tipcue.rl.ppo import env_options
 
     over = {}
@@ -78,6 +84,10 @@ def main(argv=None) -> int:
         over["env_options"] = dict(args.env_options)
     if args.hidden:
         over["hidden"] = tuple(int(x) for x in args.hidden.split(","))
+    if args.value_hidden:
+        over["value_hidden"] = tuple(int(x) for x in args.value_hidden.split(","))
+    if args.policy_arch:
+        over["policy_arch"] = args.policy_arch
     cfg = make_config(args.preset, **over)
     torch.set_num_threads(cfg.threads)
     opts = env_options(cfg)
@@ -88,15 +98,23 @@ def main(argv=None) -> int:
         print(f"teacher episode {ep}/{n}: {decisions} decisions, reward {reward:.1f} "
               f"({time.perf_counter() - t0:.0f} s)", flush=True)
 
-    data = collect_teacher_data(opts, args.teacher, args.episodes, seed=args.seed, gamma=cfg.gamma,
-                                progress=progress, jobs=args.jobs)
-    print(f"{data.n} decisions from {args.episodes} episodes in {data.wall_s:.0f} s", flush=True)
+    about = dict(teacher=args.teacher, episodes=args.episodes, seed=args.seed, gamma=cfg.gamma, env_options=opts)
+    if args.teacher_data and Path(args.teacher_data).exists():
+        data = TeacherData.load(args.teacher_data, about)
+        print(f"{data.n} decisions from {args.episodes} episodes read from {args.teacher_data}", flush=True)
+    else:
+        data = collect_teacher_data(opts, args.teacher, args.episodes, seed=args.seed, gamma=cfg.gamma,
+                                    progress=progress, jobs=args.jobs)
+        print(f"{data.n} decisions from {args.episodes} episodes in {data.wall_s:.0f} s", flush=True)
+        if args.teacher_data:
+            data.save(args.teacher_data, about)
 
     def log(epoch, n, loss):
         print(f"epoch {epoch}/{n}: cross-entropy {loss:.4f}", flush=True)
 
     model, report = clone(data, hidden=cfg.hidden, activation=cfg.activation, epochs=args.epochs, lr=args.lr,
-                          minibatch_size=args.minibatch_size, value_coef=args.value_coef, seed=args.seed, log=log)
+                          minibatch_size=args.minibatch_size, value_coef=args.value_coef, seed=args.seed, log=log,
+                          policy_arch=cfg.policy_arch, value_hidden=cfg.value_hidden)
     info = dict(teacher=args.teacher, episodes=args.episodes, first_seed=args.seed, decisions=data.n,
                 teacher_reward_mean=float(sum(data.episode_rewards) / len(data.episode_rewards)),
                 collect_wall_s=data.wall_s, env_options=opts, **report.as_dict())

@@ -16,6 +16,7 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 import time
 from typing import Any
 
@@ -46,6 +47,26 @@ class TeacherData:
     @property
     def n(self) -> int:
         return int(self.action.shape[0])
+
+    def save(self, path, about: dict[str, Any]) -> None:
+        """Write the decisions to ``path`` (npz) with ``about`` (what produced them: teacher, env
+        options, seeds), which :meth:`load` checks."""
+        np.savez_compressed(path, obs=self.obs, mask=self.mask, action=self.action, ret=self.ret,
+                            episode=self.episode, episode_rewards=np.asarray(self.episode_rewards),
+                            wall_s=np.asarray(self.wall_s), about=np.asarray(json.dumps(about, sort_keys=True,
+                                                                                          default=str)))
+
+    @classmethod
+    def load(cls, path, about: dict[str, Any]) -> "TeacherData":
+        """Decisions saved by :meth:`save`; ``ValueError`` if they came from other settings than ``about``."""
+        with np.load(path) as z:
+            theirs = json.loads(str(z["about"]))
+            mine = json.loads(json.dumps(about, sort_keys=True, default=str))
+            if theirs != mine:
+                diff = {k: (theirs.get(k), mine.get(k)) for k in set(theirs) | set(mine) if theirs.get(k) != mine.get(k)}
+                raise ValueError(f"{path}: teacher data from other settings (saved, asked): {diff}")
+            return cls(z["obs"], z["mask"], z["action"], z["ret"], z["episode"], [float(x) for x in z["episode_rewards"]],
+                       float(z["wall_s"]))
 
 
 def _teacher_episode(env, teacher, seed: int, gamma: float) -> dict:
@@ -180,8 +201,10 @@ class CloneReport:
 
 def clone(data: TeacherData, hidden=(256, 256), activation: str = "tanh", epochs: int = 20, lr: float = 1e-3,
           minibatch_size: int = 1024, heldout_fraction: float = 0.1, value_coef: float = 1.0, seed: int = 0,
-          model: ActorCritic | None = None, log=None) -> tuple[ActorCritic, CloneReport]:
-    """Fit an :class:`ActorCritic` to ``data``; the held-out decisions are whole episodes (the last
+          model: ActorCritic | None = None, log=None, policy_arch: str = "mlp",
+          value_hidden=None) -> tuple[ActorCritic, CloneReport]:
+    """Fit an :class:`ActorCritic` to ``data`` (a new one of ``hidden`` / ``value_hidden`` (none: the same)
+    / ``policy_arch`` unless ``model`` is given); the held-out decisions are whole episodes (the last
     ``heldout_fraction`` of them, at least one when there are two or more)."""
     if not 0.0 <= heldout_fraction < 1.0:
         raise ValueError(f"heldout_fraction must be in [0, 1), got {heldout_fraction}")
@@ -194,7 +217,7 @@ def clone(data: TeacherData, hidden=(256, 256), activation: str = "tanh", epochs
     act = torch.as_tensor(data.action)
     ret = torch.as_tensor(data.ret)
     if model is None:
-        model = ActorCritic(obs.shape[1], mask.shape[1], hidden, activation)
+        model = ActorCritic(obs.shape[1], mask.shape[1], hidden, activation, value_hidden, policy_arch)
     train_idx = torch.as_tensor(np.flatnonzero(~hold))
     hold_idx = torch.as_tensor(np.flatnonzero(hold))
     opt = torch.optim.Adam(model.parameters(), lr=lr)
@@ -249,9 +272,7 @@ def save_cloned(path, model: ActorCritic, cfg: PPOConfig, extra: dict[str, Any] 
     state = {
         "format_version": ckpt.FORMAT_VERSION,
         "config": config_to_dict(cfg),
-        "model_meta": dict(obs_dim=model.obs_dim, n_actions=model.n_actions, hidden=list(model.hidden),
-                           activation=model.activation,
-                           value_hidden=list(cfg.value_hidden or model.hidden)),
+        "model_meta": model.meta(),
         "model": model.state_dict(),
         "behaviour_cloning": dict(extra or {}),
     }

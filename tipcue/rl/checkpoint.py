@@ -119,10 +119,7 @@ def build_model(state: dict[str, Any]):
     """The :class:`~tipcue.rl.models.ActorCritic` stored in a checkpoint, weights loaded."""
     from .models import ActorCritic
 
-    m = state["model_meta"]
-    model = ActorCritic(
-        m["obs_dim"], m["n_actions"], tuple(m["hidden"]), m["activation"], tuple(m["value_hidden"])
-    )
+    model = ActorCritic.from_meta(state["model_meta"])
     model.load_state_dict(state["model"])
     model.eval()
     return model

@@ -55,6 +55,8 @@ class PPOConfig:
     hidden: tuple = _f((64, 64), "policy MLP hidden sizes, e.g. 2048,2048")
     value_hidden: tuple | None = _f(None, "value MLP hidden sizes; none = same as --hidden")
     activation: str = _f("tanh", "tanh | relu | elu | silu")
+    policy_arch: str = _f("mlp", "policy network: 'mlp' (the paper's) or 'slots' (one scorer shared by the target "
+                          "slots, tipcue env only; tipcue.rl.models)")
     init_from: str | None = _f(None, "start from this checkpoint's network weights (e.g. train/bc.py's), fresh optimizer")
     # PPO with semi-MDP GAE
     lr: float = _f(1e-3, "Adam learning rate")
@@ -216,6 +218,8 @@ def _validate(cfg: PPOConfig) -> None:
     check(cfg.frames_per_batch >= 1, "frames_per_batch", ">= 1")
     check(cfg.total_frames >= 1, "total_frames", ">= 1")
     check(len(cfg.hidden) >= 1 and all(h > 0 for h in cfg.hidden), "hidden", "positive sizes")
+    check(cfg.policy_arch in ("mlp", "slots"), "policy_arch", "'mlp' or 'slots'")
+    check(cfg.policy_arch == "mlp" or cfg.env == "tipcue", "policy_arch", "'mlp' with env='toy' (slots read the tipcue observation)")
     check(cfg.lr > 0, "lr", "> 0")
     check(0 < cfg.gamma <= 1, "gamma", "in (0, 1]")
     check(0 <= cfg.lmbda <= 1, "lmbda", "in [0, 1]")

@@ -1,4 +1,13 @@
-"""Policy and value networks: one shared policy MLP with masked categorical actions, one value MLP.
+"""Policy and value networks: one shared policy net with masked categorical actions, one value MLP.
+
+Two policy architectures (``policy_arch``):
+
+* ``"mlp"`` (:class:`PolicyNet`, the paper's): one MLP from the whole observation to the N + 1 logits;
+* ``"slots"`` (:class:`SlotPolicyNet`): one small network shared by the N target slots scores each
+  upcoming target from its own 7 (plus: 8) values and the satellite's own state, with a max-pooled
+  summary of all the slots as context; a second head gives the scan logit. Its logits do not depend on
+  the order of the slots, and a rule such as greedy's (a per-target score, argmax) is in reach of it.
+  Same observation, same action space: only the function class differs.
 
 Decentralized execution: both networks act row-wise on a single satellite's own observation
 (``[..., D] -> [..., A]`` / ``[..., 1]``); no layer mixes agents, so a satellite's action depends on
@@ -15,15 +24,21 @@ from __future__ import annotations
 
 from typing import Sequence
 
+import numpy as np
 import torch
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 from torch import nn
 from torchrl.envs.utils import ExplorationType, exploration_type
 
+from ..env.observation import OBSERVATIONS, ObsLayout
 from .adapter import GROUP
 
-__all__ = ["mlp", "PolicyNet", "ValueNet", "ActorCritic", "DecidingActor", "MaskedCategorical"]
+__all__ = ["mlp", "PolicyNet", "SlotPolicyNet", "POLICY_ARCHS", "make_policy_net", "ValueNet", "ActorCritic",
+           "DecidingActor", "MaskedCategorical"]
+
+#: The policy architectures (see the module docstring).
+POLICY_ARCHS = ("mlp", "slots")
 
 _ACTIVATIONS = {"tanh": nn.Tanh, "relu": nn.ReLU, "elu": nn.ELU, "silu": nn.SiLU}
 
@@ -58,6 +73,71 @@ class PolicyNet(nn.Module):
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         return self.net(obs)
+
+
+def tipcue_layout(obs_dim: int, n_actions: int) -> ObsLayout:
+    """The tipcue observation layout of ``obs_dim`` floats with ``n_actions`` = N + 1 actions
+    (the paper's Table 1 or the plus variant); ``ValueError`` if neither has that size."""
+    n = int(n_actions) - 1
+    for variant in OBSERVATIONS:
+        if n >= 1 and ObsLayout(n, variant).size == int(obs_dim):
+            return ObsLayout(n, variant)
+    sizes = {v: ObsLayout(max(n, 1), v).size for v in OBSERVATIONS}
+    raise ValueError(f"policy_arch='slots' needs a tipcue observation: with {n_actions} actions (N = {n}) that is "
+                     f"{sizes} floats, got {obs_dim}")
+
+
+class SlotPolicyNet(nn.Module):
+    """Observation ``[..., D]`` -> logits ``[..., N + 1]``, scoring each target slot with shared weights.
+
+    Per slot n: ``h_n = phi([own state, target n's values])`` (``phi`` an MLP of ``hidden``, activated
+    output); context ``c = max_n h_n`` over the real slots (padded slots are all zeros: window close
+    ``<= 0``; ``c = 0`` when there is none); target logit ``head([h_n, c])``, scan logit
+    ``scan_head([own(own state), c])``. Own state: Table 1's 12 values (plus: and its 4 global ones);
+    a target's values: priority, Hill position (3), pointing error, window open and close (plus: and
+    the other satellites' next opening). Initialised near uniform, like :class:`PolicyNet`.
+    """
+
+    def __init__(self, obs_dim: int, n_actions: int, hidden: Sequence[int], activation: str = "tanh"):
+        super().__init__()
+        lay = tipcue_layout(obs_dim, n_actions)
+        n = lay.n_targets
+        own = list(range(12)) + (list(range(lay.plus_global.start, lay.plus_global.stop)) if lay.plus else [])
+        cols = [lay.priority.start + np.arange(n)]
+        cols += [lay.target_hill.start + 3 * np.arange(n) + k for k in range(3)]
+        cols += [s.start + np.arange(n) for s in (lay.pointing_error, lay.window_open, lay.window_close)]
+        if lay.plus:
+            cols.append(lay.other_open.start + np.arange(n))
+        self._close_col = 6
+        self.register_buffer("own_index", torch.as_tensor(own, dtype=torch.int64), persistent=False)
+        self.register_buffer("slot_index", torch.as_tensor(np.stack(cols, 1), dtype=torch.int64), persistent=False)
+        n_own, n_slot, width = len(own), len(cols), int(hidden[-1])
+        act = _ACTIVATIONS.get(activation)  # mlp() rejects an unknown one
+        self.phi = nn.Sequential(mlp(n_own + n_slot, hidden[:-1], width, activation, out_gain=2**0.5), act())
+        self.own = nn.Sequential(mlp(n_own, (), width, activation, out_gain=2**0.5), act())
+        self.head = mlp(2 * width, (width,), 1, activation, out_gain=0.01)
+        self.scan_head = mlp(2 * width, (width,), 1, activation, out_gain=0.01)
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        own = obs[..., self.own_index]                                  # [..., G]
+        slots = obs[..., self.slot_index]                               # [..., N, F]
+        real = (slots[..., self._close_col] > 0).unsqueeze(-1)          # [..., N, 1]
+        h = self.phi(torch.cat([own.unsqueeze(-2).expand(*slots.shape[:-1], own.shape[-1]), slots], -1))
+        c = h.masked_fill(~real, float("-inf")).amax(-2)
+        c = torch.where(real.any(-2), c, torch.zeros_like(c))           # [..., H]
+        target = self.head(torch.cat([h, c.unsqueeze(-2).expand_as(h)], -1)).squeeze(-1)
+        scan = self.scan_head(torch.cat([self.own(own), c], -1))
+        return torch.cat([target, scan], -1)
+
+
+def make_policy_net(obs_dim: int, n_actions: int, hidden: Sequence[int], activation: str = "tanh",
+                    policy_arch: str = "mlp") -> nn.Module:
+    """The policy network of architecture ``policy_arch`` (one of :data:`POLICY_ARCHS`)."""
+    if policy_arch == "mlp":
+        return PolicyNet(obs_dim, n_actions, hidden, activation)
+    if policy_arch == "slots":
+        return SlotPolicyNet(obs_dim, n_actions, hidden, activation)
+    raise ValueError(f"policy_arch={policy_arch!r}: must be one of {POLICY_ARCHS}")
 
 
 class ValueNet(nn.Module):
@@ -125,13 +205,28 @@ class ActorCritic(nn.Module):
         hidden: Sequence[int] = (256, 256),
         activation: str = "tanh",
         value_hidden: Sequence[int] | None = None,
+        policy_arch: str = "mlp",
     ):
         super().__init__()
         self.obs_dim, self.n_actions = obs_dim, n_actions
         self.hidden = tuple(hidden)
+        self.value_hidden = tuple(value_hidden) if value_hidden is not None else self.hidden
         self.activation = activation
-        self.policy = PolicyNet(obs_dim, n_actions, hidden, activation)
-        self.value = ValueNet(obs_dim, value_hidden if value_hidden is not None else hidden, activation)
+        self.policy_arch = policy_arch
+        self.policy = make_policy_net(obs_dim, n_actions, hidden, activation, policy_arch)
+        self.value = ValueNet(obs_dim, self.value_hidden, activation)
+
+    def meta(self) -> dict:
+        """The shapes a checkpoint stores (``model_meta``) to rebuild these networks."""
+        return dict(obs_dim=self.obs_dim, n_actions=self.n_actions, hidden=list(self.hidden),
+                    activation=self.activation, value_hidden=list(self.value_hidden), policy_arch=self.policy_arch)
+
+    @classmethod
+    def from_meta(cls, meta: dict) -> "ActorCritic":
+        """Networks of the shapes in ``meta`` (:meth:`meta`; checkpoints from before ``policy_arch``
+        existed are MLPs)."""
+        return cls(int(meta["obs_dim"]), int(meta["n_actions"]), tuple(meta["hidden"]), meta["activation"],
+                   tuple(meta["value_hidden"]), meta.get("policy_arch", "mlp"))
 
     def dist(self, obs: torch.Tensor, action_mask: torch.Tensor) -> MaskedCategorical:
         return masked_dist(self.policy(obs), action_mask)
@@ -156,7 +251,7 @@ class DecidingActor(TensorDictModuleBase):
     action instead of sampling.
     """
 
-    def __init__(self, policy: PolicyNet, group: str = GROUP):
+    def __init__(self, policy: nn.Module, group: str = GROUP):
         super().__init__()
         self.policy = policy
         self.group = group

@@ -219,7 +219,7 @@ class PPOTrainer:
         probe.close()
 
         self.model = ActorCritic(
-            self.obs_dim, self.n_actions, cfg.hidden, cfg.activation, cfg.value_hidden
+            self.obs_dim, self.n_actions, cfg.hidden, cfg.activation, cfg.value_hidden, cfg.policy_arch
         )
         if cfg.init_from is not None and resume is None:
             self._init_weights(cfg.init_from)
@@ -244,24 +244,17 @@ class PPOTrainer:
         """Network weights from another checkpoint (e.g. behaviour cloning); shapes must match."""
         src = ckpt.load_checkpoint(path)
         mine, theirs = self.model_meta(), src["model_meta"]
-        keys = ("obs_dim", "n_actions", "hidden", "activation", "value_hidden")
-        if any(list(mine[k]) != list(theirs[k]) if isinstance(mine[k], list) else mine[k] != theirs[k] for k in keys):
+        theirs = ActorCritic.from_meta(theirs).meta()  # the defaults of older checkpoints filled in
+        if mine != theirs:
             raise ValueError(
-                f"--init-from {path!r}: its networks {({k: theirs[k] for k in keys})} do not match this run's "
-                f"{({k: mine[k] for k in keys})}; set --hidden / --value-hidden / --activation to match"
+                f"--init-from {path!r}: its networks {theirs} do not match this run's {mine}; set --hidden / "
+                "--value-hidden / --activation / --policy-arch to match"
             )
         self.model.load_state_dict(src["model"])
 
     # -- state ------------------------------------------------------------------------------
     def model_meta(self) -> dict:
-        m = self.model
-        return dict(
-            obs_dim=m.obs_dim,
-            n_actions=m.n_actions,
-            hidden=list(m.hidden),
-            activation=m.activation,
-            value_hidden=list(self.cfg.value_hidden or m.hidden),
-        )
+        return self.model.meta()
 
     def state_dict(self) -> dict:
         return {

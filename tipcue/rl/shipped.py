@@ -21,10 +21,11 @@ from typing import Any
 
 import numpy as np
 import torch
+from torch import nn
 
 from . import checkpoint as ckpt
 from ..env.observation import ObsLayout
-from .models import PolicyNet, masked_dist
+from .models import make_policy_net, masked_dist
 
 __all__ = ["SHIPPED_FORMAT", "export_policy", "load_shipped", "ShippedPolicy"]
 
@@ -34,7 +35,7 @@ SHIPPED_FORMAT = "tipcue-policy-v1"
 class ShippedPolicy:
     """Batched policy ``policy(obs [M, D], {"action_mask": [M, A]}) -> actions [M]`` (argmax)."""
 
-    def __init__(self, name: str, net: PolicyNet, obs_dim: int, n_actions: int, requires: dict):
+    def __init__(self, name: str, net: nn.Module, obs_dim: int, n_actions: int, requires: dict):
         self.name = name
         self.net = net.eval()
         self.obs_dim = obs_dim
@@ -80,7 +81,7 @@ def export_policy(checkpoint_path: str | os.PathLike, out_dir: str | os.PathLike
         "format": SHIPPED_FORMAT,
         "weights": pt.name,
         "network": {"obs_dim": meta["obs_dim"], "n_actions": meta["n_actions"], "hidden": list(meta["hidden"]),
-                    "activation": meta["activation"]},
+                    "activation": meta["activation"], "policy_arch": meta.get("policy_arch", "mlp")},
         "requires": {"n_obs_targets": n_obs, "observation": observation},
         "training_config": cfg,
         **card,
@@ -107,6 +108,7 @@ def load_shipped(card_path: str | os.PathLike, n_obs_targets: int | None = None,
             f"policy {card['name']!r} needs EnvConfig(n_obs_targets={needs['n_obs_targets']}) (its observation is "
             f"{meta['obs_dim']} floats); the env has n_obs_targets={n_obs_targets}"
         )
-    net = PolicyNet(int(meta["obs_dim"]), int(meta["n_actions"]), tuple(meta["hidden"]), meta["activation"])
+    net = make_policy_net(int(meta["obs_dim"]), int(meta["n_actions"]), tuple(meta["hidden"]), meta["activation"],
+                          meta.get("policy_arch", "mlp"))
     net.load_state_dict(state["policy"])
     return ShippedPolicy(card["name"], net, int(meta["obs_dim"]), int(meta["n_actions"]), needs)
