@@ -65,6 +65,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
+import numba
 import numpy as np
 
 from tipcue.checks import check_real
@@ -245,21 +246,37 @@ class AccessWindows:
     def next_window_unchecked(self, sat, target, t_s) -> np.ndarray:
         """:meth:`next_window` without argument checks, for callers that pass valid int arrays of one
         shape (the environment's per-step path)."""
-        key = np.asarray(sat, dtype=np.int64) * self.n_targets + target
-        lo = np.searchsorted(self.pair_key, key, side="left")
-        end = np.searchsorted(self.pair_key, key, side="right")
-        hi = end.copy()
-        last = max(self.n_windows - 1, 0)
-        while (lo < hi).any():  # ~log2(windows per pair) + 1 iterations
-            active = lo < hi
-            mid = (lo + hi) // 2
-            closed = active & (self.pair_close_s[np.minimum(mid, last)] <= t_s)
-            lo = np.where(closed, mid + 1, lo)
-            hi = np.where(active & ~closed, mid, hi)
-        found = lo < end
-        rows = np.full(key.shape, -1, dtype=np.intp)
-        rows[found] = self.pair_order[lo[found]]
+        key = np.asarray(sat, dtype=np.int64) * self.n_targets + np.asarray(target)
+        if np.ndim(t_s) == 0:  # one time for all (the usual call): no broadcast copies
+            t = np.full(1, t_s, dtype=float)
+        else:
+            shape = np.broadcast_shapes(key.shape, np.shape(t_s))
+            key = np.broadcast_to(key, shape)
+            t = np.ascontiguousarray(np.broadcast_to(np.asarray(t_s, dtype=float), shape)).ravel()
+        rows = np.empty(key.shape, dtype=np.intp)
+        _next_window_kernel(self.pair_key, self.pair_close_s, self.pair_order, np.ascontiguousarray(key).ravel(), t,
+                            rows.reshape(-1))
         return rows
+
+
+@numba.njit(cache=True, nogil=True)
+def _next_window_kernel(pair_key, pair_close_s, pair_order, key, t_s, out):
+    """Per query q: the row of the first window of pair ``key[q]`` whose close is after ``t_s[q]``
+    (``t_s[0]`` for all when it has one element; -1 if none). A pair's windows are contiguous in ``pair_key`` order and sorted by close time:
+    two binary searches find the pair's block, a third the first window still open."""
+    one_time = t_s.size == 1
+    for q in range(key.size):
+        t = t_s[0] if one_time else t_s[q]
+        lo = np.searchsorted(pair_key, key[q], side="left")
+        end = np.searchsorted(pair_key, key[q], side="right")
+        hi = end
+        while lo < hi:
+            mid = (lo + hi) // 2
+            if pair_close_s[mid] <= t:
+                lo = mid + 1
+            else:
+                hi = mid
+        out[q] = pair_order[lo] if lo < end else -1
 
 
 # ----------------------------------------------------------------------------- validation

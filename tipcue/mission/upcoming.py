@@ -36,8 +36,8 @@ class UpcomingTargets:
             return
         rows = self.windows.next_window_unchecked(np.full(targets.size, sat), targets, t_s)
         rows = rows[rows >= 0]
-        if rows.size:
-            self._set(sat, np.union1d(self._rows[sat], rows))
+        if rows.size:  # new targets, so new rows: a sort of both is their union
+            self._set(sat, np.sort(np.concatenate((self._rows[sat], rows))))
 
     def remove(self, sat: int, targets: np.ndarray) -> None:
         """Targets that left K_sat \\ I_sat (imaged, by ``sat`` or as it heard)."""
@@ -58,6 +58,6 @@ class UpcomingTargets:
             closed = self.windows.t_close_s[rows] <= t_s
             moving = self.windows.target[rows[closed]]
             nxt = self.windows.next_window_unchecked(np.full(moving.size, sat), moving, t_s)
-            rows = np.union1d(rows[~closed], nxt[nxt >= 0])
+            rows = np.sort(np.concatenate((rows[~closed], nxt[nxt >= 0])))  # other targets: disjoint
             self._set(sat, rows)
         return rows
