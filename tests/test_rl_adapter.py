@@ -97,6 +97,25 @@ def test_masked_categorical_matches_torchrl_and_has_finite_gradients():
     assert mask[torch.arange(64), ours.mode].all()
 
 
+def test_sampling_noise_of_zero_never_picks_an_illegal_action():
+    """float32 Exp(1) draws are exactly 0 about once in 7 million (numpy's standard_exponential):
+    -log(0) = inf must not turn an illegal action's -inf into nan, which argmax would pick (seen in
+    a PPO run as a masked action with log-prob -inf, then a nan loss)."""
+    draws = np.random.default_rng(1).standard_exponential(20_000_000, dtype=np.float32)
+    assert (draws == 0).any()  # the case is real
+    logits = torch.randn(5, 6)
+    mask = torch.tensor([[1, 0, 1, 0, 0, 1]] * 5, dtype=torch.bool)
+    noise = torch.rand(5, 6) + 0.5
+    noise[0, 1] = 0.0  # on an illegal action
+    noise[1, 3] = 0.0
+    noise[2, 2] = 0.0  # on a legal one: that action wins (its Gumbel draw is +inf)
+    d = MaskedCategorical(logits, mask)
+    a = d.sample(noise)
+    assert mask[torch.arange(5), a].all(), a
+    assert a[2] == 2
+    assert torch.isfinite(d.log_prob(a)).all()
+
+
 def test_policy_is_decentralized_and_actor_only_acts_for_deciders():
     torch.manual_seed(0)
     S, D, A = 5, 13, 5

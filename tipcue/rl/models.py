@@ -171,10 +171,13 @@ class MaskedCategorical:
         env, see :class:`DecidingActor`); none = drawn from torch's RNG."""
         # Gumbel-max: argmax(log p + G), G ~ Gumbel(0, 1) = -log(Exp(1)); exact, and cheaper
         # than torch.multinomial for a few rows. Illegal actions stay at -inf.
+        # The mask is applied again after the noise: an Exp(1) draw of exactly 0 (float32 draws are 0
+        # about once in 7 million) makes -log(E) = +inf, and -inf + inf = nan on an illegal action,
+        # which argmax would pick.
         lp = self.log_probs
         if exp_noise is None:
             exp_noise = torch.empty_like(lp).exponential_()
-        return (lp - exp_noise.log()).argmax(dim=-1)
+        return (lp - exp_noise.log()).masked_fill(~self.mask, float("-inf")).argmax(dim=-1)
 
     @property
     def mode(self) -> torch.Tensor:
