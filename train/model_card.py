@@ -40,6 +40,15 @@ def _label(policy: str, name: str, bc_path: str, run_dir: str) -> str:
     return policy
 
 
+def _network(cfg: dict) -> str:
+    sizes = " x ".join(str(h) for h in cfg["hidden"])
+    if cfg.get("policy_arch", "mlp") == "slots":
+        return (f"slot policy net (`policy_arch=\"slots\"`, `tipcue.rl.models.SlotPolicyNet`): one {sizes} "
+                f"{cfg['activation']} scorer shared by the {cfg['n_obs_targets']} target slots, max-pooled context, "
+                "a scan head")
+    return f"policy MLP {sizes} {cfg['activation']}"
+
+
 def card(name: str, bc: dict, run_dir: Path, evaluation: dict, notes: str = "", weights: Path | None = None) -> str:
     cfg = json.loads((run_dir / "config.json").read_text())
     scalars = run_dir / "csv" / "scalars"
@@ -68,7 +77,7 @@ def card(name: str, bc: dict, run_dir: Path, evaluation: dict, notes: str = "", 
         f"{obs_size} floats, **N = {n_obs}** (needs `EnvConfig(n_obs_targets={n_obs}, observation=\"{observation}\")`; "
         "another N or variant is refused with an error naming them) |",
         f"| actions | Discrete({n_obs + 1}): image upcoming target i, or scan; argmax of the masked categorical |",
-        f"| network | policy MLP {' x '.join(str(h) for h in cfg['hidden'])} {cfg['activation']} (the value net is not "
+        f"| network | {_network(cfg)} (the value net is not "
         f"shipped){f'; weights `{weights.name}`, {weights.stat().st_size / 1e3:.0f} kB' if weights and weights.exists() else ''} |",
         f"| env trained on | {constellation}, S = {sats}, {cfg['comm']} communication, {cfg['episode_orbits']:g}-orbit "
         "episodes, target rate U[100, 1000]/h per episode, attitude profile `paper`, per-episode epoch and placement, "

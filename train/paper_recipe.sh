@@ -6,7 +6,11 @@
 #   train/paper_recipe.sh NAME CONSTELLATION S [BC_EPISODES] [PPO_FRAMES] [EVAL_EPISODES]
 #   train/paper_recipe.sh string6 string 6 20 150000 8
 #   ENV_OPTIONS="observation=plus" train/paper_recipe.sh ring6-plus ring 6 30 300000 10   # extra EnvConfig fields
+#   NET_ARGS="--policy-arch slots --hidden 64,64 --value-hidden 256,256" train/paper_recipe.sh ring6 ring 6 30 1000000 10
 #
+# NET_ARGS (the networks, for cloning and PPO alike) defaults to the smoke preset's 2 x 256 MLPs. The
+# teacher's episodes are kept in runs/teacher-greedy-CONSTELLATION-S-EPISODES[-OPTIONS].npz and reused
+# by any later call with the same env.
 # Env: the defaults of tipcue.EnvConfig (the paper's configuration), 15-orbit episodes, rate
 # U[100, 1000]/h per episode, free communication; networks 2 x 256 (the smoke preset's PPO).
 # Held-out evaluation seeds 900000.. (training uses the run's seed 0 streams and 10000..).
@@ -20,13 +24,18 @@ env_args=(--constellation "$constellation" --n-satellites "$sats" --episode-orbi
 opt_args=()
 for kv in ${ENV_OPTIONS:-}; do opt_args+=(--env-option "$kv"); done
 env_args+=("${opt_args[@]}")
+net_args=(${NET_ARGS:-})
+suffix=""
+for kv in ${ENV_OPTIONS:-}; do suffix+="-${kv//=/_}"; done
+teacher_data=runs/teacher-greedy-$constellation-$sats-$bc_episodes$suffix.npz
 bc=runs/bc-greedy-$name/checkpoint.pt
 run=runs/$name-bc-ppo
 mkdir -p runs docs/eval
 
 if [ ! -f "$bc" ]; then
   echo "[$(date -u +%T)] $name: behaviour cloning ($bc_episodes greedy episodes)"
-  $py train/bc.py --preset smoke "${env_args[@]}" --teacher greedy --episodes "$bc_episodes" --epochs 30 --jobs 2 --out "$bc"
+  $py train/bc.py --preset smoke "${env_args[@]}" --teacher greedy --episodes "$bc_episodes" --epochs 30 --jobs 2 \
+      --teacher-data "$teacher_data" "${net_args[@]}" --out "$bc"
 fi
 
 if [ -f "$run/done" ]; then
@@ -36,7 +45,7 @@ elif [ -f "$run/checkpoint.pt" ]; then
   $py train/ppo.py --resume "$run" --total-frames "$ppo_frames" --no-progress --eval-episodes 0
 else
   echo "[$(date -u +%T)] $name: PPO from the clone ($ppo_frames frames)"
-  $py train/ppo.py --preset smoke "${env_args[@]}" --init-from "$bc" --lr 1e-4 --total-frames "$ppo_frames" \
+  $py train/ppo.py --preset smoke "${env_args[@]}" "${net_args[@]}" --init-from "$bc" --lr 1e-4 --total-frames "$ppo_frames" \
       --keep-checkpoints --no-progress --eval-episodes 0 --run-dir "$run"
 fi
 touch "$run/done"
