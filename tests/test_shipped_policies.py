@@ -21,11 +21,17 @@ ENV = dict(constellation="ring", n_satellites=2, target_rate_per_hour=1000.0, ep
 
 
 @pytest.fixture(scope="module")
-def exported(tmp_path_factory):
-    out = tmp_path_factory.mktemp("trained")
-    data = collect_teacher_data(ENV, make_policy("greedy", 8), n_episodes=2, seed=1)
-    model, _ = clone(data, hidden=(32, 32), epochs=3, seed=0)
-    cfg = make_config("smoke", **ENV, hidden=(32, 32))
+def teacher_data():
+    return collect_teacher_data(ENV, make_policy("greedy", 8), n_episodes=2, seed=1)
+
+
+@pytest.fixture(scope="module", params=["mlp", "slots"])
+def exported(request, teacher_data, tmp_path_factory):
+    """A tiny clone of each network kind, exported as the shipped policies are."""
+    arch = request.param
+    out = tmp_path_factory.mktemp(f"trained-{arch}")
+    model, _ = clone(teacher_data, hidden=(32, 32), epochs=3, seed=0, policy_arch=arch)
+    cfg = make_config("smoke", **ENV, hidden=(32, 32), policy_arch=arch)
     ck = save_cloned(out / "bc.pt", model, cfg, {"teacher": "greedy"})
     pt, js = export_policy(ck, out, "tiny-test", {"description": "test policy"})
     return model, pt, js
@@ -35,6 +41,7 @@ def test_exported_policy_acts_as_the_checkpoint_and_is_small(exported):
     model, pt, js = exported
     card = json.loads(js.read_text())
     assert card["requires"] == {"n_obs_targets": 8, "observation": "paper"} and card["network"]["hidden"] == [32, 32]
+    assert card["network"]["policy_arch"] == model.meta()["policy_arch"]
     policy = load_shipped(js, 8)
     env = tipcue.parallel_env(**ENV)
     obs, infos = env.reset(seed=4)
