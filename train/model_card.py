@@ -90,10 +90,9 @@ def card(name: str, bc: dict, run_dir: Path, evaluation: dict, notes: str = "", 
         f"{cfg['workers']} collector processes |",
         f"| decisions trained on | {decisions:,} by PPO (plus the {bc['decisions']:,} cloned) |",
         f"| wall time | {bc['collect_wall_s'] / 60:.1f} min teacher episodes + {bc['wall_s'] / 60:.1f} min cloning + "
-        f"{wall_s / 60:.1f} min PPO, on 2 cores shared with a benchmark run and evaluations |",
+        f"{wall_s / 60:.1f} min PPO, on 2 cores (what else ran on them: the notes) |",
         f"| throughput | {rate:.0f} decisions/s for the whole PPO loop as run (shared machine): "
-        f"{INTERACTIONS_GOAL / 1e6:.1f} M decisions would take {INTERACTIONS_GOAL / rate / 3600:.1f} h at that rate "
-        "(the Ring-6 run measured 420 decisions/s on an idle machine: about 2.3 h) |",
+        f"{INTERACTIONS_GOAL / 1e6:.1f} M decisions would take {INTERACTIONS_GOAL / rate / 3600:.1f} h at that rate |",
         "", f"## Evaluation ({len(seeds)} held-out {cfg['episode_orbits']:g}-orbit episodes, seeds "
         f"{seeds[0]}-{seeds[-1]}, rates {rates[0]:.0f}-{rates[-1]:.0f}/h)", "",
         f"| policy | total reward (mean ± std) | share of {ref} | paired difference vs {ref} (mean ± s.e.) | episodes better |",
