@@ -8,7 +8,7 @@ randomize_geometry=False)`` must replay those episodes bit for bit.
 ``golden_eventlogs_paper.json`` holds :data:`PAPER_CASES` with the env's defaults (the paper's
 configuration: paper attitude profile, drag, random epoch and placement), recorded on 2026-12-15
 (third session) before the house redesign and the decision-path work: every refactor and speed-up
-must reproduce them exactly. It includes an episode of the shipped ``ring6`` policy, so the
+must reproduce them exactly. It includes an episode of the shipped ``ring6-mlp`` policy (the shipped ``ring6`` when recorded), so the
 observation path is held too.
 
 Record again (only when a behaviour change is intended and explained in the commit) with
@@ -40,7 +40,7 @@ PAPER_CASES = CASES + (
     ("string6-none-greedy", dict(constellation="string", n_satellites=6, comm="none", target_rate_per_hour=700.0,
                                  episode_orbits=1.0), "greedy", 5),
     ("ring6-free-ring6", dict(constellation="ring", n_satellites=6, comm="free", target_rate_per_hour=600.0,
-                              episode_orbits=1.0), "ring6", 6),
+                              episode_orbits=1.0), "ring6-mlp", 6),
 )
 
 

@@ -3,7 +3,7 @@
 ``tests/data/golden_eventlogs_paper.json`` (see ``tests/eventlog_cases.py``) was recorded before the
 house redesign and the decision-path work; refactors and speed-ups must not change one decision,
 image, failure or scan, nor a float in them. Cases: ring and string, free and no comm, S = 1, 3, 6,
-36, the greedy, scan-when-few and random heuristics and the shipped ``ring6`` policy.
+36, the greedy, scan-when-few and random heuristics and the shipped ``ring6-mlp`` policy.
 """
 
 from __future__ import annotations
