@@ -21,12 +21,16 @@ from train.evaluate import play  # noqa: E402
 
 
 def decisions_at(run: Path, iteration: int) -> int:
-    """Decisions trained on when checkpoint ``iteration`` was written (from the run's CSV logs)."""
+    """Decisions trained on when checkpoint ``iteration`` was written (from the run's CSV logs).
+
+    ``ckpt_K`` is written when batch K has been collected, before the update on it: its weights are
+    those logged after batch K - 1's update (the CSV row of iteration K - 1).
+    """
     rows = [line.split(",") for line in (run / "csv/scalars/counters/iteration.csv").read_text().split()]
     for step, it in rows:
-        if int(float(it)) == iteration:
+        if int(float(it)) == iteration - 1:
             return int(float(step))
-    raise ValueError(f"iteration {iteration} is not in {run}'s logs")
+    raise ValueError(f"iteration {iteration - 1} (before checkpoint {iteration}) is not in {run}'s logs")
 
 
 def main(argv=None) -> int:
