@@ -8,8 +8,8 @@ randomize_geometry=False)`` must replay those episodes bit for bit.
 ``golden_eventlogs_paper.json`` holds :data:`PAPER_CASES` with the env's defaults (the paper's
 configuration: paper attitude profile, drag, random epoch and placement), recorded on 2026-12-15
 (third session) before the house redesign and the decision-path work: every refactor and speed-up
-must reproduce them exactly. It includes an episode of the shipped ``ring6-mlp`` policy (the shipped ``ring6`` when recorded), so the
-observation path is held too.
+must reproduce them exactly. It includes an episode of the shipped ``ring6-mlp`` policy (shipped as
+``ring6`` when recorded), so the observation path is held too.
 
 Record again (only when a behaviour change is intended and explained in the commit) with
 ``python tests/eventlog_cases.py OUT.json [paper] [KEY=VALUE ...]`` (extra EnvConfig fields).
