@@ -470,3 +470,48 @@ def test_make_gym_env_sizes_the_peers_after_the_overrides():
         _, _, _, done, _ = env.step(8)
     with pytest.raises(ValueError, match="EnvConfig"):
         tipcue.make_gym_env({"n_satellites": 3}, n_obs_targets=8)
+
+
+def test_fused_action_queries_match_the_per_kind_queries():
+    """ActionTable.instant_flags and plan_advance (one compiled pass) against the table's own
+    per-kind numpy queries and a plain min over k_events, on random tables of every kind."""
+    from tipcue.env.actions import (
+        IMAGES_NOW, MASKED_ENDS, NEVER, SCAN_ACTIVE, SCAN_ENDS, WINDOW_CLOSED, ActionTable, ScanPhases,
+    )
+
+    rng = np.random.default_rng(7)
+    phases = ScanPhases(warmup_k=4, active_k=9, processing_k=4)
+    n = 12
+    for trial in range(300):
+        table = ActionTable(n, phases)
+        k_now = int(rng.integers(0, 40))
+        for s in range(n):
+            kind = rng.integers(0, 4)
+            k0 = int(rng.integers(0, 40))
+            if kind == 1:
+                table.start_scan(s, k0)
+            elif kind == 2:
+                k_open = k0 + int(rng.integers(0, 6))
+                table.start_image(s, k0, int(rng.integers(0, 50)), k_open, k_open + int(rng.integers(0, 8)))
+            elif kind == 3:
+                table.start_masked(s, k0)
+        settled = rng.random(n) < 0.5
+        flags = np.zeros(n, dtype=np.uint8)
+        any_flag = table.instant_flags(k_now, settled, flags)
+        want = {
+            IMAGES_NOW: table.imaging_window_open(k_now) & settled,
+            SCAN_ACTIVE: table.scan_active(k_now),
+            SCAN_ENDS: table.scans_ending(k_now),
+            WINDOW_CLOSED: table.windows_closed(k_now),
+            MASKED_ENDS: table.masked_ending(k_now),
+        }
+        for bit, mask in want.items():
+            np.testing.assert_array_equal((flags & bit) != 0, mask, err_msg=f"trial {trial}, bit {bit}")
+        assert any_flag == int(np.bitwise_or.reduce(flags))
+        watch, active = np.zeros(n, dtype=bool), np.ones(n, dtype=bool)
+        k_cap = int(rng.integers(k_now + 1, k_now + 60))
+        nxt = table.plan_advance(k_now, k_cap, watch, active)
+        later = [int(e) for e in table.k_events.ravel() if k_now < e < NEVER]
+        assert nxt == min(later + [k_cap])
+        np.testing.assert_array_equal(watch, table.imaging_window_open(k_now + 1))
+        np.testing.assert_array_equal(active, table.scan_active(k_now + 1))

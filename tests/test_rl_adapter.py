@@ -76,6 +76,52 @@ def test_real_env_adapter():
     check_env_specs(env)
 
 
+def test_array_step_gives_the_tensors_of_the_pettingzoo_path():
+    """The adapter reads tipcue's env through ``step_arrays``; the same episode through the
+    PettingZoo dicts (a subclass that redefines step, so the adapter takes the dict path) gives
+    the same tensors at every step, to the bit."""
+    from tipcue.env import EnvConfig, TipCueParallelEnv
+
+    class DictOnly(TipCueParallelEnv):
+        def step(self, actions):
+            return super().step(actions)
+
+    config = EnvConfig(n_satellites=3, target_rate_per_hour=800.0, episode_orbits=0.6, seed=3)
+    fast, slow = AsyncMultiAgentEnv(TipCueParallelEnv(config)), AsyncMultiAgentEnv(DictOnly(config))
+    assert fast._arrays and not slow._arrays
+    rng = np.random.default_rng(0)
+    for env in (fast, slow):
+        env.set_seed(5)
+    td_f, td_s = fast.reset(), slow.reset()
+    steps = 0
+    while True:
+        mask = td_f["agents", "action_mask"].numpy()
+        act = torch.as_tensor([rng.choice(np.flatnonzero(m)) for m in mask], dtype=torch.int64)
+        act[~td_f["agents", "mask"]] = 999  # busy agents' entries are never read
+        td_f["agents", "action"], td_s["agents", "action"] = act, act.clone()
+        out_f, out_s = fast.step(td_f)["next"], slow.step(td_s)["next"]
+        for key in out_s.keys(include_nested=True, leaves_only=True):
+            assert torch.equal(out_f[key], out_s[key]), f"step {steps}: {key}"
+        steps += 1
+        if out_f["done"].item():
+            break
+        td_f, td_s = out_f.clone(), out_s.clone()
+    assert steps > 15
+
+
+def test_step_arrays_checks_the_deciding_agents_actions():
+    from tipcue.env import TipCueParallelEnv
+
+    env = TipCueParallelEnv(n_satellites=2, target_rate_per_hour=300.0, episode_orbits=0.1)
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"shape \(2,\)"):
+        env.step_arrays(np.array([0]))
+    with pytest.raises(ValueError, match="must be in"):
+        env.step_arrays(np.array([0, 40]))
+    out = env.step_arrays(np.array([32, 32]))
+    assert out.observation.shape == (2, 12 + 7 * 32) and out.reward.shape == (2,)
+
+
 def test_masked_categorical_matches_torchrl_and_has_finite_gradients():
     torch.manual_seed(0)
     logits = torch.randn(64, 7, requires_grad=True)

@@ -328,8 +328,21 @@ class AttitudeSim:
         each point must lie within 50 km of the spherical Earth's surface.
         """
         self._need_ephemeris("target")
-        idx = self._select(satellites)
         scalar = isinstance(satellites, (numbers.Integral, np.integer)) and not isinstance(satellites, bool)
+        if scalar and isinstance(target_ecef_m, np.ndarray) and target_ecef_m.shape == (3,):
+            # One satellite, one point (the environment's call at every image decision): the same
+            # checks as below on three floats, without the array round trips.
+            i = int(satellites)
+            x, y, z = (float(c) for c in target_ecef_m)
+            radius = math.sqrt(x * x + y * y + z * z)
+            if 0 <= i < self.n_satellites and abs(radius - R_EARTH_M) <= TARGET_ALTITUDE_TOLERANCE_M:
+                self._modes[i] = int(PointingMode.TARGET)
+                self._target_ecef[i] = (x, y, z)
+                self._fresh = False
+                self._any_two_axis = True  # a TARGET mode is two-axis
+                return
+            # NaN, out-of-range index or point: the general path below raises the error
+        idx = self._select(satellites)
         shape = (3,) if scalar else (idx.size, 3)
         targets = self._array(target_ecef_m, "target_ecef_m", shape).reshape(idx.size, 3)
         radius = np.linalg.norm(targets, axis=1)
@@ -417,6 +430,15 @@ class AttitudeSim:
         rec = rec[: steps + 1]
         t = self._t0 + (k_start + np.arange(steps + 1)) * self.config.control_period_s
         return Trajectory.from_record(t, rec)
+
+    def advance_error_norms(self, n_steps: int, stop_when_settled=None, stop_on: str = "any",
+                            stop_from_step: int = 0) -> np.ndarray:
+        """As :meth:`advance`, returning only ``|sigma_BR|`` [steps + 1, S] at every instant reached
+        (the column of :meth:`advance_recorded`'s trajectory that the event loop reads)."""
+        n, mask, mode, first = self._advance_args(n_steps, stop_when_settled, stop_on, stop_from_step)
+        rec = np.zeros((n + 1, self.n_satellites, K.N_REC))
+        steps = self._run(n, mask, mode, first, rec)
+        return rec[: steps + 1, :, K.R_ERR_NORM]
 
     def advance_time(self, duration_s: float, stop_when_settled=None, stop_on: str = "any") -> int:
         """:meth:`advance` by ``duration_s`` (an integer number of control periods)."""

@@ -4,10 +4,10 @@ from .config import EnvConfig
 from .gym_env import TipCueGymEnv
 from .metrics import EpisodeMetrics, episode_metrics
 from .observation import ObsLayout
-from .parallel import TipCueParallelEnv, agent_name
+from .parallel import ArrayStep, TipCueParallelEnv, agent_name
 from .views import ObservationOnlyParallelEnv
 
 __all__ = [
-    "EnvConfig", "EpisodeMetrics", "ObservationOnlyParallelEnv", "TipCueGymEnv", "TipCueParallelEnv", "ObsLayout", "agent_name",
+    "ArrayStep", "EnvConfig", "EpisodeMetrics", "ObservationOnlyParallelEnv", "TipCueGymEnv", "TipCueParallelEnv", "ObsLayout", "agent_name",
     "episode_metrics",
 ]

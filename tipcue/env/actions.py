@@ -19,6 +19,7 @@ from __future__ import annotations
 import dataclasses
 import enum
 
+import numba
 import numpy as np
 
 #: An instant that never comes.
@@ -36,6 +37,13 @@ class ActionKind(enum.IntEnum):
 
 # Plain ints for the per-instant queries (an IntEnum member lookup costs a Python call each time).
 _IDLE, _SCAN, _IMAGE, _MASKED = (int(k) for k in ActionKind)
+
+#: Bits of :meth:`ActionTable.instant_flags`: what each satellite's action does at an instant.
+IMAGES_NOW = 1  # IMAGE, its target's window holds the instant and the attitude is settled
+SCAN_ACTIVE = 2  # SCAN in its active phase
+SCAN_ENDS = 4  # SCAN completing (end of processing)
+WINDOW_CLOSED = 8  # IMAGE whose window closed before the instant without an image
+MASKED_ENDS = 16  # MASKED, one period after it started
 
 
 @dataclasses.dataclass(frozen=True)
@@ -64,6 +72,10 @@ class ActionTable:
         self.k_last = np.full(n, -1, dtype=np.int64)  # image: last valid instant
         self.target = np.full(n, -1, dtype=np.intp)  # image: the target
         self.k_events = np.full((n, 3), NEVER, dtype=np.int64)
+        # Scan: the scanned instants of the running scan (boresight on nadir in the active phase),
+        # increasing: [:n_scanned[s]] of each row (a scan has at most active_k of them).
+        self._scanned_k = np.zeros((n, max(scan.active_k, 1)), dtype=np.int64)
+        self.n_scanned = np.zeros(n, dtype=np.int64)
 
     # ------------------------------------------------------------------ starting and ending
     def _start(self, s: int, k: int, kind: ActionKind) -> np.ndarray:
@@ -79,6 +91,7 @@ class ActionTable:
 
     def start_scan(self, s: int, k: int) -> None:
         ev = self._start(s, k, _SCAN)
+        self.n_scanned[s] = 0
         p = self.scan
         self.k_end[s] = k + p.duration_k
         ev[0], ev[1], ev[2] = k + p.warmup_k, k + p.warmup_k + p.active_k, self.k_end[s]
@@ -132,3 +145,90 @@ class ActionTable:
         """The first phase change or action end after ``k`` (:data:`NEVER` if none)."""
         ev = self.k_events
         return int(np.where(ev > k, ev, NEVER).min())
+
+    # ------------------------------------------------------------------ scanned instants
+    def record_scanned(self, k_first: int, error_norm: np.ndarray, tolerance: float) -> None:
+        """Of the instants ``k_first, k_first + 1, ...`` (rows of ``error_norm [m, S]``, the attitude
+        error ``|sigma_BR|``), those at which a scan is in its active phase with ``error_norm <=
+        tolerance`` (boresight on nadir) are its scanned instants. Instants must come in increasing
+        order over the calls of one scan (the event loop's order)."""
+        p = self.scan
+        _record_scanned(self.kind, self.k_start, p.warmup_k, p.active_k, k_first, error_norm, tolerance,
+                        self._scanned_k, self.n_scanned)
+
+    def scanned_instants(self, s: int) -> np.ndarray:
+        """The scanned instants of satellite ``s``'s running (or just completed) scan, increasing."""
+        return self._scanned_k[s, : self.n_scanned[s]].copy()
+
+    # ------------------------------------------------------------------ the event loop's fused queries
+    # One compiled pass over the S rows instead of a dozen numpy reductions per instant (the event
+    # loop asks these at every instant it reaches; each is the conjunction of the queries above).
+    def instant_flags(self, k: int, settled: np.ndarray, flags: np.ndarray) -> int:
+        """Fill ``flags [S]`` (uint8, the ``IMAGES_NOW | SCAN_ACTIVE | SCAN_ENDS | WINDOW_CLOSED |
+        MASKED_ENDS`` bits) for instant ``k`` given the attitude's ``settled [S]`` (bool) there;
+        returns the OR of all rows (0: no action does anything at ``k``)."""
+        p = self.scan
+        return _instant_flags(self.kind, self.k_start, self.k_end, self.k_open, self.k_last, settled, k,
+                              p.warmup_k, p.active_k, flags)
+
+    def plan_advance(self, k: int, k_cap: int, watch: np.ndarray, active: np.ndarray) -> int:
+        """Before advancing from instant ``k``: fill ``watch [S]`` (imaging windows open at ``k + 1``,
+        :meth:`imaging_window_open`) and ``active [S]`` (scans active at ``k + 1``,
+        :meth:`scan_active`) (bool); returns ``min(next_event_after(k), k_cap)``."""
+        p = self.scan
+        return _plan_advance(self.kind, self.k_start, self.k_open, self.k_last, self.k_events, k, k_cap,
+                             p.warmup_k, p.active_k, watch, active)
+
+
+@numba.njit(cache=True, nogil=True)
+def _instant_flags(kind, k_start, k_end, k_open, k_last, settled, k, warmup_k, active_k, flags):
+    any_flag = 0
+    for s in range(kind.size):
+        f = 0
+        kd = kind[s]
+        if kd == _IMAGE:
+            if k_open[s] <= k and k <= k_last[s] and settled[s]:
+                f = IMAGES_NOW
+            elif k_last[s] < k:
+                f = WINDOW_CLOSED
+        elif kd == _SCAN:
+            a0 = k_start[s] + warmup_k
+            if a0 <= k and k < a0 + active_k:
+                f = SCAN_ACTIVE
+            if k_end[s] == k:
+                f |= SCAN_ENDS
+        elif kd == _MASKED:
+            if k_end[s] <= k:
+                f = MASKED_ENDS
+        flags[s] = f
+        any_flag |= f
+    return any_flag
+
+
+@numba.njit(cache=True, nogil=True)
+def _plan_advance(kind, k_start, k_open, k_last, k_events, k, k_cap, warmup_k, active_k, watch, active):
+    k1 = k + 1
+    nxt = k_cap
+    for s in range(kind.size):
+        for j in range(k_events.shape[1]):
+            e = k_events[s, j]
+            if e > k and e < nxt:
+                nxt = e
+        kd = kind[s]
+        watch[s] = kd == _IMAGE and k_open[s] <= k1 and k1 <= k_last[s]
+        a0 = k_start[s] + warmup_k
+        active[s] = kd == _SCAN and a0 <= k1 and k1 < a0 + active_k
+    return nxt
+
+
+@numba.njit(cache=True, nogil=True)
+def _record_scanned(kind, k_start, warmup_k, active_k, k_first, error_norm, tolerance, scanned_k, n_scanned):
+    for s in range(kind.size):
+        if kind[s] != _SCAN:
+            continue
+        a0 = k_start[s] + warmup_k
+        for m in range(error_norm.shape[0]):
+            kk = k_first + m
+            if a0 <= kk and kk < a0 + active_k and error_norm[m, s] <= tolerance:
+                scanned_k[s, n_scanned[s]] = kk
+                n_scanned[s] += 1

@@ -26,11 +26,12 @@ heard imaged. First-reveal times are the appearance times (no scanner: ``first_s
 Each satellite's current action is a row of the :class:`tipcue.env.actions.ActionTable` (kind,
 start, phase instants, image window and target). ``run()`` advances until at least one action ends
 (or the episode is over) and returns; only the satellites whose action ended must decide. Within
-one instant, :meth:`TipCueSimulation._process_instant` calls its handlers in this order:
-``_take_images`` (with the reward ledger: same-instant first images split),
-``_record_scan_instants``, ``_complete_scans``, ``_fail_closed_windows``, ``_end_masked``, on
-broadcast instants ``_broadcast`` then ``_give_up_imaged_targets`` (imaging satellites that heard
-their target was imaged), and at the last instant ``_finish``.
+one instant, :meth:`TipCueSimulation._process_instant` reads what every action does there from one
+compiled pass over the action table (:meth:`ActionTable.instant_flags`) and handles it in this
+order: images (``_take_images``, with the reward ledger: same-instant first images split), scanned
+instants (``ActionTable.record_scanned``), completed scans, image windows closed without an image, masked
+actions ending; on broadcast instants ``_broadcast`` then ``_give_up_imaged_targets`` (imaging
+satellites that heard their target was imaged), and at the last instant ``_finish``.
 """
 
 from __future__ import annotations
@@ -53,7 +54,16 @@ from ..mission.upcoming import UpcomingTargets
 from ..orbit import Ephemeris, earth_rotation_angle_rad, random_epoch_utc
 from ..orbit.constants import OMEGA_EARTH_RAD_S, R_EARTH_M
 from ..orbit.frames import eci_to_ecef, hill_angular_velocity_eci, hill_dcm
-from .actions import ActionTable, ScanPhases
+from .actions import (
+    IMAGES_NOW,
+    MASKED_ENDS,
+    SCAN_ACTIVE,
+    SCAN_ENDS,
+    WINDOW_CLOSED,
+    ActionKind,
+    ActionTable,
+    ScanPhases,
+)
 from .config import EnvConfig, control_steps
 from .events import FAILED_ALREADY_IMAGED, FAILED_MASKED, FAILED_WINDOW_CLOSED, EventLog
 from .observation import PLUS_EPISODE_SCALE_S, PLUS_TIME_CAP_S, TIME_SCALE_S, ObsLayout, build_observations
@@ -63,6 +73,7 @@ from .observation import PLUS_EPISODE_SCALE_S, PLUS_TIME_CAP_S, TIME_SCALE_S, Ob
 _COVERAGE_POINT_STRIDE = 10
 #: Plus observation: where a scan started now would look (its active part), seconds ahead.
 _COVERAGE_LOOKAHEAD_S = (45.0, 90.0, 135.0)
+_IMAGE_KIND = int(ActionKind.IMAGE)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -172,8 +183,8 @@ class TipCueSimulation:
         self.actions = ActionTable(n, self.scan_phases)
         self.last_decision_k = np.zeros(n, dtype=np.int64)
         self.deciding = np.ones(n, dtype=bool)
+        self._never_settled = np.zeros(n, dtype=bool)  # settled[] where no satellite is imaging (unread)
         self.truncated = False
-        self._scan_instants: list[list[np.ndarray]] = [[] for _ in range(n)]
         self._obs_rows = np.full((n, self.n_obs), -1, dtype=np.intp)
         self.first_reveal_s = np.full(n_t, np.inf)
         self.first_scanner = np.full(n_t, -1, dtype=np.intp)
@@ -324,7 +335,6 @@ class TipCueSimulation:
         self.last_decision_k[sat] = k
         if action == self.n_obs:
             self.actions.start_scan(sat, k)
-            self._scan_instants[sat] = []
             self.attitude.point_nadir(sat)
             self.log.decision(t, sat, action, -1)
             return
@@ -346,8 +356,13 @@ class TipCueSimulation:
     def _next_event(self) -> int:
         """The next instant after now at which something is scheduled to happen: a phase change or
         end of an action, a broadcast, a frame, the end of the episode."""
+        return min(self.actions.next_event_after(self.k), self._next_clock_event())
+
+    def _next_clock_event(self) -> int:
+        """The next instant after now of the events that do not depend on the actions: a broadcast,
+        a frame, the end of the episode."""
         k = self.k
-        nxt = min(self.actions.next_event_after(k), self.k_final)
+        nxt = self.k_final
         if self._k_comm:
             nxt = min(nxt, (k // self._k_comm + 1) * self._k_comm)
         if self.frame_period_k:
@@ -367,23 +382,25 @@ class TipCueSimulation:
         if self.deciding.any():
             raise RuntimeError(f"satellites {np.flatnonzero(self.deciding).tolist()} must be given an action first")
         rewards = np.zeros(self.n_satellites)
+        n_sat = self.n_satellites
+        watch = np.zeros(n_sat, dtype=bool)
+        active = np.zeros(n_sat, dtype=bool)
+        flags = np.zeros(n_sat, dtype=np.uint8)
         while True:
-            k1 = self.k + 1
-            n = self._next_event() - self.k
-            watch = self.actions.imaging_window_open(k1)
+            # Imaging windows open and scans active at k + 1, and the next scheduled instant.
+            n = self.actions.plan_advance(self.k, self._next_clock_event(), watch, active) - self.k
             stop = watch if watch.any() else None
-            active = self.actions.scan_active(k1)
             # The stop test starts at k + 1: at the current (processed) instant a satellite that just
             # started an image action may already be settled on its target, but it can only image
             # from the next one on.
-            if active.any() and n > 1:
-                traj = self.attitude.advance_recorded(n, stop_when_settled=stop, stop_from_step=1)
-                steps = traj.steps_run
-                self._record_scan_instants(self.k + 1, traj.attitude_error_norm[1:steps], active)
+            if n > 1 and active.any():
+                error_norm = self.attitude.advance_error_norms(n, stop_when_settled=stop, stop_from_step=1)
+                steps = error_norm.shape[0] - 1
+                self.actions.record_scanned(self.k + 1, error_norm[1:steps], self._scan_tol_mrp)
             else:
                 steps = self.attitude.advance(n, stop_when_settled=stop, stop_from_step=1)
             self.k += steps
-            stop = self._process_instant(rewards)
+            stop = self._process_instant(rewards, flags)
             if self.frame_period_k and self.k % self.frame_period_k == 0:
                 self.on_frame()
             if stop:
@@ -393,19 +410,34 @@ class TipCueSimulation:
         self.actions.end(sats)
         self.deciding[sats] = True
 
-    def _process_instant(self, rewards: np.ndarray) -> bool:
+    def _process_instant(self, rewards: np.ndarray, flags: np.ndarray) -> bool:
         """All events at the current instant, in this order; True when some satellite must decide
-        (or the episode ended)."""
+        (or the episode ended). ``flags [S]`` (uint8) is scratch space for the action table's bits."""
         k, t = self.k, self.t_s
         if self._oracle:
             self._oracle_reveal()
-        self._take_images(k, t, rewards)
-        active = self.actions.scan_active(k)
-        if active.any():
-            self._record_scan_instants(k, self.attitude.attitude_error_norm[None], active)
-        self._complete_scans(k)
-        self._fail_closed_windows(k, t)
-        self._end_masked(k)
+        # What every action does at k, in one pass (an action's kind fixes which bits it can have,
+        # so the handlers below, each ending some actions, cannot change another's bits).
+        acts = self.actions
+        settled = self.attitude.settled if (acts.kind == _IMAGE_KIND).any() else self._never_settled
+        happening = acts.instant_flags(k, settled, flags)
+        if happening:
+            if happening & IMAGES_NOW:
+                self._take_images(t, rewards, np.flatnonzero(flags & IMAGES_NOW))
+            if happening & SCAN_ACTIVE:
+                self.actions.record_scanned(k, self.attitude.attitude_error_norm[None], self._scan_tol_mrp)
+            if happening & SCAN_ENDS:
+                done = np.flatnonzero(flags & SCAN_ENDS)
+                for s in done.tolist():
+                    self._complete_scan(s)
+                self._end_action(done)
+            if happening & WINDOW_CLOSED:
+                closed = np.flatnonzero(flags & WINDOW_CLOSED)
+                for s in closed.tolist():
+                    self.log.failure(t, s, int(acts.target[s]), FAILED_WINDOW_CLOSED)
+                self._end_action(closed)
+            if happening & MASKED_ENDS:
+                self._end_action(np.flatnonzero(flags & MASKED_ENDS))
         if self._k_comm and k > 0 and k % self._k_comm == 0:
             self._broadcast(t)
             self._give_up_imaged_targets(t)
@@ -415,57 +447,20 @@ class TipCueSimulation:
         return bool(self.deciding.any())
 
     # ------------------------------------------------------------------ the instant's handlers
-    def _take_images(self, k: int, t: float, rewards: np.ndarray) -> None:
-        """Satellites in their target's window and settled take the image (the ledger splits the
-        reward of same-instant first images)."""
-        img = self.actions.imaging_window_open(k)
-        if not img.any():
-            return
-        img &= self.attitude.settled
-        if not img.any():
-            return
+    def _take_images(self, t: float, rewards: np.ndarray, sats: np.ndarray) -> None:
+        """Satellites ``sats``, in their target's window and settled, take the image (the ledger
+        splits the reward of same-instant first images)."""
         kn = self.knowledge
-        sats = np.flatnonzero(img)
         targets = self.actions.target[sats]
         paid, first = self.ledger.record(t, targets)
         for s, j, r, f in zip(sats.tolist(), targets.tolist(), paid.tolist(), first.tolist()):
             rewards[s] += r
-            kn.learn_imaged(s, [j])
-            self.upcoming.remove(s, [j])
+            kn.learn_imaged(s, j)
+            self.upcoming.remove(s, j)
             if f and self.first_imager[j] < 0:
                 self.first_imager[j] = s
             self.log.image(t, s, j, r, f)
         self._end_action(sats)
-
-    def _record_scan_instants(self, k_first: int, error_norm: np.ndarray, active: np.ndarray) -> None:
-        """Of the instants ``k_first, k_first + 1, ...`` (rows of ``error_norm [m, S]``), those at which
-        an ``active`` scanner's boresight is on nadir (within the scan tolerance) are scanned instants."""
-        if error_norm.shape[0] == 0:
-            return
-        on_nadir = error_norm <= self._scan_tol_mrp  # [m, S]
-        for s in np.flatnonzero(active).tolist():
-            kk = k_first + np.flatnonzero(on_nadir[:, s])
-            if kk.size:
-                self._scan_instants[s].append(kk)
-
-    def _complete_scans(self, k: int) -> None:
-        done = self.actions.scans_ending(k)
-        if done.any():
-            for s in np.flatnonzero(done).tolist():
-                self._complete_scan(s)
-            self._end_action(done)
-
-    def _fail_closed_windows(self, k: int, t: float) -> None:
-        closed = self.actions.windows_closed(k)
-        if closed.any():
-            for s in np.flatnonzero(closed).tolist():
-                self.log.failure(t, s, int(self.actions.target[s]), FAILED_WINDOW_CLOSED)
-            self._end_action(closed)
-
-    def _end_masked(self, k: int) -> None:
-        masked = self.actions.masked_ending(k)
-        if masked.any():
-            self._end_action(masked)
 
     def _broadcast(self, t: float) -> None:
         """Communication: every satellite's known and imaged sets are shared (``comm="range"``: within
@@ -496,8 +491,7 @@ class TipCueSimulation:
     def _complete_scan(self, s: int) -> None:
         t = self.t_s
         t_start = self.actions.k_start[s] * self.control_period_s
-        parts = self._scan_instants[s]
-        ks = np.unique(np.concatenate(parts)) if parts else np.zeros(0, dtype=np.int64)
+        ks = self.actions.scanned_instants(s)
         revealed = np.zeros(0, dtype=np.intp)
         if ks.size:
             t_seen = ks * self.control_period_s
@@ -518,7 +512,6 @@ class TipCueSimulation:
         self.first_reveal_s[first] = t
         self.first_scanner[first] = s
         self.log.scan(t_start, t, s, int(ks.size), int(revealed.size), int(new.size))
-        self._scan_instants[s] = []
 
     def _add_scan_points(self, r_ecef_m, t_seen_s, t_known_s: float, sat: int) -> None:
         n, k = self._n_scan_points, r_ecef_m.shape[0]

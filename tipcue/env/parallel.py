@@ -116,11 +116,9 @@ class TipCueParallelEnv(ParallelEnv):
             raise ValueError(f"actions must be a dict agent -> int, got {type(actions).__name__}")
         for agent in actions:
             self._check_agent(agent)
-        sim = self.sim
-        deciding = np.flatnonzero(sim.deciding)
         chosen = {}
         n_act = self._action_space.n
-        for s in deciding.tolist():
+        for s in np.flatnonzero(self.sim.deciding).tolist():
             agent = self.possible_agents[s]
             if agent not in actions:
                 raise ValueError(
@@ -128,6 +126,44 @@ class TipCueParallelEnv(ParallelEnv):
                     f"give an int in [0, {n_act - 1}]"
                 )
             chosen[s] = _check_action(agent, actions[agent], n_act)
+        rewards = self._advance(chosen)
+        sim = self.sim
+        obs = self._observations()
+        infos = self._infos()
+        rew = {a: float(rewards[i]) for i, a in enumerate(self.possible_agents)}
+        trunc = {a: sim.truncated for a in self.possible_agents}
+        term = {a: False for a in self.possible_agents}
+        return obs, rew, term, trunc, infos
+
+    def step_arrays(self, actions) -> "ArrayStep":
+        """:meth:`step` with arrays in and out, for array-level clients (tipcue's TorchRL adapter):
+        ``actions [S]`` (ints, agent order; only the deciding agents' entries are read and checked,
+        as ``step`` reads only theirs). Returns an :class:`ArrayStep` of the same step: exactly what
+        ``step`` would have returned, without the per-agent dicts. Its arrays are the env's and are
+        not changed by later steps (each step hands out new ones)."""
+        if not self.agents:
+            raise RuntimeError("the episode is over (or reset() was never called): call reset()")
+        sim = self.sim
+        acts = np.asarray(actions)
+        if acts.shape != (sim.n_satellites,) or not np.issubdtype(acts.dtype, np.integer):
+            raise ValueError(
+                f"actions must be an int array of shape ({sim.n_satellites},) (one per agent, agent order), "
+                f"got {acts.dtype} {acts.shape}"
+            )
+        n_act = self._action_space.n
+        chosen = {s: _check_action(self.possible_agents[s], acts[s], n_act) for s in np.flatnonzero(sim.deciding).tolist()}
+        rewards = self._advance(chosen)
+        return self._array_step(rewards)
+
+    def reset_arrays(self, seed=None) -> "ArrayStep":
+        """:meth:`reset` as an :class:`ArrayStep` (rewards zero)."""
+        self.reset(seed=seed)
+        return self._array_step(np.zeros(self.sim.n_satellites))
+
+    def _advance(self, chosen: dict) -> np.ndarray:
+        """Start the checked ``chosen`` actions ``{satellite: action}``, simulate until some action
+        ends and refresh the observations of those that must decide; the step's rewards [S]."""
+        sim = self.sim
         for s, a in chosen.items():
             sim.apply(s, a)
         rewards = sim.run()
@@ -138,14 +174,21 @@ class TipCueParallelEnv(ParallelEnv):
             # New buffers each step: observations already handed out must not change under the user.
             self._obs, self._mask = self._obs.copy(), self._mask.copy()
             self._obs[fresh], self._mask[fresh] = sim.observe(fresh)
-        obs = self._observations()
-        infos = self._infos()
-        rew = {a: float(rewards[i]) for i, a in enumerate(self.possible_agents)}
-        trunc = {a: sim.truncated for a in self.possible_agents}
-        term = {a: False for a in self.possible_agents}
         if sim.truncated:
             self.agents = []
-        return obs, rew, term, trunc, infos
+        return rewards
+
+    def _array_step(self, rewards: np.ndarray) -> "ArrayStep":
+        sim = self.sim
+        return ArrayStep(
+            observation=self._obs,
+            action_mask=self._mask,
+            reward=rewards,
+            needs_action=sim.deciding & (not sim.truncated),
+            dt_s=(sim.k - sim.last_decision_k) * sim.control_period_s,
+            t_s=sim.t_s,
+            truncated=sim.truncated,
+        )
 
     def render(self):
         """With ``render_mode="rgb_array"``: a ``uint8 [height, width, 3]`` frame of the episode now
@@ -210,6 +253,22 @@ class TipCueParallelEnv(ParallelEnv):
     @property
     def event_log(self):
         return self.sim.log
+
+
+@dataclasses.dataclass(frozen=True)
+class ArrayStep:
+    """One step of :meth:`TipCueParallelEnv.step_arrays` (rows in agent order): the same values as
+    the dicts of ``step``: ``observation [S, D]`` float32, ``action_mask [S, A]`` int8,
+    ``reward [S]`` float64, ``needs_action [S]`` bool, ``dt_s [S]`` float64, the clock ``t_s`` and
+    ``truncated`` (every agent: the episode is over; agents never terminate)."""
+
+    observation: np.ndarray
+    action_mask: np.ndarray
+    reward: np.ndarray
+    needs_action: np.ndarray
+    dt_s: np.ndarray
+    t_s: float
+    truncated: bool
 
 
 def _check_action(agent: str, action, n_actions: int) -> int:

@@ -92,10 +92,17 @@ class Knowledge:
         everyone knows them)."""
         self.known[:, targets] = True
 
-    def learn_imaged(self, sat: int, targets: np.ndarray) -> np.ndarray:
-        """Add targets that ``sat`` imaged itself to its I_sat (and K_sat) at once; queued for broadcast.
+    def learn_imaged(self, sat: int, targets) -> np.ndarray:
+        """Add targets (an int or an array) that ``sat`` imaged itself to its I_sat (and K_sat) at once; queued for broadcast.
 
         Returns those that were not yet in I_sat."""
+        if isinstance(targets, (int, np.integer)):  # one image (the event loop's call)
+            if self.imaged[sat, targets]:
+                return np.zeros(0, dtype=np.intp)
+            self.known[sat, targets] = self.imaged[sat, targets] = True
+            new = np.array([targets], dtype=np.intp)
+            self._pending_imaged[sat].append(new)
+            return new
         targets = np.asarray(targets, dtype=np.intp)
         if targets.size > 1:
             targets = np.unique(targets)

@@ -8,6 +8,8 @@ equals the sum of priorities of the imaged targets in every communication mode.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 
@@ -30,6 +32,15 @@ class RewardLedger:
         Returns ``(rewards, first)``: each image's reward and whether it is a first image of its target.
         """
         targets = np.asarray(targets, dtype=np.intp)
+        if targets.shape[0] == 1:  # the usual instant: one image, nothing to split (no bincount over T)
+            j = int(targets[0])
+            is_first = not math.isfinite(self.first_image_time_s[j])
+            reward = float(self.priority[j]) if is_first else 0.0
+            if is_first:
+                self.first_image_time_s[j] = t_s
+            self.image_count[j] += 1
+            self.total_reward += reward
+            return np.array([reward]), np.array([is_first])
         first = ~np.isfinite(self.first_image_time_s[targets])
         rewards = np.zeros(targets.shape[0])
         if np.any(first):

@@ -37,19 +37,30 @@ class UpcomingTargets:
         rows = self.windows.next_window_unchecked(np.full(targets.size, sat), targets, t_s)
         rows = rows[rows >= 0]
         if rows.size:  # new targets, so new rows: a sort of both is their union
-            self._set(sat, np.sort(np.concatenate((self._rows[sat], rows))))
+            self._rows[sat] = np.sort(np.concatenate((self._rows[sat], rows)))
+            self._held[sat, self.windows.target[rows]] = True
+            self._next_close_s[sat] = min(self._next_close_s[sat], self.windows.t_close_s[rows].min())
 
     def remove(self, sat: int, targets: np.ndarray) -> None:
-        """Targets that left K_sat \\ I_sat (imaged, by ``sat`` or as it heard)."""
-        targets = np.asarray(targets, dtype=np.intp)
-        if targets.size and self._held[sat, targets].any():
-            rows = self._rows[sat]
+        """Targets (an int or an array) that left K_sat \\ I_sat (imaged, by ``sat`` or as it heard)."""
+        rows = self._rows[sat]
+        if isinstance(targets, (int, np.integer)):  # one image (the event loop's call)
+            if not self._held[sat, targets]:
+                return
+            kept = rows[self.windows.target[rows] != targets]
+        else:
+            targets = np.asarray(targets, dtype=np.intp)
+            if not (targets.size and self._held[sat, targets].any()):
+                return
             held = self.windows.target[rows]
             if targets.size <= 16:  # a few targets: one broadcast comparison beats np.isin's set-up
                 drop = (held[:, None] == targets[None, :]).any(axis=1)
             else:
                 drop = np.isin(held, targets)
-            self._set(sat, rows[~drop])
+            kept = rows[~drop]
+        self._rows[sat] = kept
+        self._held[sat, targets] = False  # none of them is held now
+        self._next_close_s[sat] = self.windows.t_close_s[kept].min() if kept.size else np.inf
 
     def rows(self, sat: int, t_s: float) -> np.ndarray:
         """All held window rows of ``sat`` at time ``t_s``, in order of opening (closed ones moved on)."""

@@ -141,6 +141,11 @@ class AsyncMultiAgentEnv(EnvBase):
         self._t = np.zeros((S, 1), np.float64)
         self._rew = np.zeros((S, 1), np.float64)
         self._resume_state: bytes | None = None
+        # tipcue's own env (not a subclass that redefines step): its array-level step, the same
+        # values without the per-agent dicts (the PettingZoo path serves every other env).
+        from tipcue.env.parallel import TipCueParallelEnv
+
+        self._arrays = isinstance(env, TipCueParallelEnv) and type(env).step is TipCueParallelEnv.step
 
     @property
     def base_env(self) -> Any:
@@ -170,6 +175,8 @@ class AsyncMultiAgentEnv(EnvBase):
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         action = tensordict.get((self.group, "action"))
         act = action.detach().cpu().numpy().reshape(self.n_agents)
+        if self._arrays:
+            return self._step_arrays(act)
         names = self.agent_names
         actions = {names[i]: int(act[i]) for i in np.flatnonzero(self._deciding)}
         obs, rewards, terms, truncs, infos = self._env.step(actions)
@@ -195,6 +202,24 @@ class AsyncMultiAgentEnv(EnvBase):
         td.set("terminated", torch.tensor([terminated], dtype=torch.bool, device=dev))
         td.set("truncated", torch.tensor([truncated], dtype=torch.bool, device=dev))
         td.set("done", torch.tensor([terminated or truncated], dtype=torch.bool, device=dev))
+        return td
+
+    def _step_arrays(self, act: np.ndarray) -> TensorDictBase:
+        """:meth:`_step` through ``TipCueParallelEnv.step_arrays`` (the same tensors)."""
+        out = self._env.step_arrays(act)
+        self._obs[:] = out.observation
+        self._amask[:] = out.action_mask
+        self._dt[:, 0] = out.dt_s
+        self._t[:] = out.t_s
+        self._deciding = out.needs_action.copy()
+        self._noise = self._noise_rng.standard_exponential(self._noise.shape, dtype=np.float32)
+        td = self._tensors(self._deciding)
+        dev = self.device
+        td.set((self.group, "reward"), torch.from_numpy(out.reward.reshape(self.n_agents, 1).astype(np.float64)).to(dev))
+        ended = torch.tensor([out.truncated], dtype=torch.bool, device=dev)
+        td.set("terminated", torch.zeros(1, dtype=torch.bool, device=dev))
+        td.set("truncated", ended)
+        td.set("done", ended.clone())
         return td
 
     # -- exact resume ---------------------------------------------------------------------
