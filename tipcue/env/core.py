@@ -157,9 +157,6 @@ class TipCueSimulation:
             float(cfg.target_rate_per_hour) if cfg.target_rate_per_hour is not None else float(rate_rng.uniform(lo, hi))
         )
         self.targets = sample_targets(target_rng, self.rate_per_hour, self.episode_s)
-        # With one padding row, so that gathers stay valid when there are no targets at all.
-        self._target_ecef_padded = np.vstack([self.targets.r_ecef_m, np.zeros((1, 3))])
-        self._priority_padded = np.append(self.targets.priority, 0.0)
         self.target_tree = build_target_tree(self.targets.u_ecef)
         self.windows = compute_access_windows(
             self.ephemeris,
@@ -253,20 +250,16 @@ class TipCueSimulation:
         self._obs_rows[sats] = rows
         valid = rows >= 0
         w = self.windows
-        if w.n_windows:
-            safe = np.where(valid, rows, 0)
-            tgt, t_open, t_close = w.target[safe], w.t_open_s[safe], w.t_close_s[safe]
-        else:  # no access at all this episode: every image slot is padding
-            tgt = np.zeros(rows.shape, dtype=np.intp)
-            t_open = t_close = np.zeros(rows.shape)
         r, v = self.ephemeris.at(t)
         theta = self.theta0_rad + OMEGA_EARTH_RAD_S * t
         obs = build_observations(
             self.layout, t, theta, r[sats], v[sats], quat_to_dcm_NB(self.attitude.quat_BN[sats]),
-            self.attitude.omega_BN_B[sats], self._target_ecef_padded[tgt], self._priority_padded[tgt],
-            t_open, t_close, valid,
+            self.attitude.omega_BN_B[sats], rows, w.target, w.t_open_s, w.t_close_s, self.targets.r_ecef_m,
+            self.targets.priority,
         )  # fmt: skip
         if self.layout.plus:
+            # Each slot's target (padded slots: any valid index, masked out below).
+            tgt = w.target[np.where(valid, rows, 0)] if w.n_windows else np.zeros(rows.shape, dtype=np.intp)
             self._fill_plus(obs, sats, counts, tgt, valid, t)
         mask = np.ones((sats.size, self.n_obs + 1), dtype=np.int8)
         mask[:, : self.n_obs] = valid

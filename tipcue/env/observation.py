@@ -160,9 +160,10 @@ class ObsLayout:
         }
 
 
-def _observation_kernel(out, t_s, theta_rad, r, v, dcm_NB, omega_B, tgt_ecef, prio, t_open, t_close, valid):
+def _observation_kernel(out, t_s, theta_rad, r, v, dcm_NB, omega_B, rows, w_target, w_t_open, w_t_close, tgt_ecef,
+                        prio):
     """Fill ``out`` [M, 12 + 7N] (see the module docstring); plain loops, compiled by numba."""
-    n_sat, n_tgt = valid.shape
+    n_sat, n_tgt = rows.shape
     c, s = math.cos(theta_rad), math.sin(theta_rad)
     for m in range(n_sat):
         rx, ry, rz = r[m, 0], r[m, 1], r[m, 2]
@@ -192,23 +193,25 @@ def _observation_kernel(out, t_s, theta_rad, r, v, dcm_NB, omega_B, tgt_ecef, pr
         evy = -s * vx + c * vy - OMEGA_EARTH_RAD_S * ex
         out[m, 9], out[m, 10], out[m, 11] = evx / VELOCITY_SCALE_M_S, evy / VELOCITY_SCALE_M_S, vz / VELOCITY_SCALE_M_S
         for n in range(n_tgt):
-            if not valid[m, n]:
+            row = rows[m, n]
+            if row < 0:
                 continue
-            gx, gy, gz = tgt_ecef[m, n, 0], tgt_ecef[m, n, 1], tgt_ecef[m, n, 2]
+            j = w_target[row]
+            gx, gy, gz = tgt_ecef[j, 0], tgt_ecef[j, 1], tgt_ecef[j, 2]
             dx = c * gx - s * gy - rx  # target (rotated to ECI) minus satellite
             dy = s * gx + c * gy - ry
             dz = gz - rz
             dist = math.sqrt(dx * dx + dy * dy + dz * dz)
             cos_err = (dx * bx + dy * by + dz * bz) / dist if dist > 0.0 else 1.0
             cos_err = min(1.0, max(-1.0, cos_err))
-            out[m, 12 + n] = prio[m, n]
+            out[m, 12 + n] = prio[j]
             base = 12 + n_tgt + 3 * n
             out[m, base] = (orx * dx + ory * dy + orz * dz) / TARGET_DISTANCE_SCALE_M
             out[m, base + 1] = (otx * dx + oty * dy + otz * dz) / TARGET_DISTANCE_SCALE_M
             out[m, base + 2] = (ohx * dx + ohy * dy + ohz * dz) / TARGET_DISTANCE_SCALE_M
             out[m, 12 + 4 * n_tgt + n] = math.acos(cos_err) / ANGLE_SCALE_RAD
-            out[m, 12 + 5 * n_tgt + n] = (t_open[m, n] - t_s) / TIME_SCALE_S
-            out[m, 12 + 6 * n_tgt + n] = (t_close[m, n] - t_s) / TIME_SCALE_S
+            out[m, 12 + 5 * n_tgt + n] = (w_t_open[row] - t_s) / TIME_SCALE_S
+            out[m, 12 + 6 * n_tgt + n] = (w_t_close[row] - t_s) / TIME_SCALE_S
 
 
 try:  # numba is a dependency; without it the same loops run as plain Python (slowly)
@@ -227,22 +230,26 @@ def build_observations(
     v_eci_m_s: np.ndarray,
     dcm_NB: np.ndarray,
     omega_BN_B: np.ndarray,
+    rows: np.ndarray,
+    window_target: np.ndarray,
+    window_t_open_s: np.ndarray,
+    window_t_close_s: np.ndarray,
     target_ecef_m: np.ndarray,
     priority: np.ndarray,
-    t_open_s: np.ndarray,
-    t_close_s: np.ndarray,
-    valid: np.ndarray,
 ) -> np.ndarray:
-    """Observations [M, 12 + 7N] (float32) of M satellites at one instant.
+    """The Table 1 part of the observations [M, layout.size] (float32) of M satellites at one instant.
 
-    Satellite arrays are [M, 3] (``dcm_NB`` [M, 3, 3], body to ECI); target arrays are [M, N(, 3)]
-    with ``valid`` [M, N] marking real (not padded) slots; padded slots stay zero.
+    Satellite arrays are [M, 3] (``dcm_NB`` [M, 3, 3], body to ECI). ``rows [M, N]`` holds the
+    access-window row behind each target slot (-1: a padded slot, left zero); a row's target, open
+    and close times are ``window_target``, ``window_t_open_s``, ``window_t_close_s`` [W] and a
+    target's Earth-fixed position and priority ``target_ecef_m [T, 3]``, ``priority [T]`` (the
+    kernel gathers them itself). The plus block, if any, is left zero for the caller.
     """
     out = np.zeros((r_eci_m.shape[0], layout.size))
     f64 = np.ascontiguousarray
     _observation_kernel(
         out, float(t_s), float(theta_rad), f64(r_eci_m, float), f64(v_eci_m_s, float), f64(dcm_NB, float),
-        f64(omega_BN_B, float), f64(target_ecef_m, float), f64(priority, float), f64(t_open_s, float),
-        f64(t_close_s, float), f64(valid, np.bool_),
+        f64(omega_BN_B, float), f64(rows, np.intp), window_target, window_t_open_s, window_t_close_s, target_ecef_m,
+        priority,
     )  # fmt: skip
     return out.astype(np.float32)
