@@ -346,11 +346,6 @@ class TipCueSimulation:
         self.log.decision(t, sat, action, target)
 
     # ------------------------------------------------------------------ the event loop
-    def _next_event(self) -> int:
-        """The next instant after now at which something is scheduled to happen: a phase change or
-        end of an action, a broadcast, a frame, the end of the episode."""
-        return min(self.actions.next_event_after(self.k), self._next_clock_event())
-
     def _next_clock_event(self) -> int:
         """The next instant after now of the events that do not depend on the actions: a broadcast,
         a frame, the end of the episode."""
