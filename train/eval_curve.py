@@ -45,6 +45,9 @@ def main(argv=None) -> int:
     p.add_argument("--episode-orbits", type=float, default=15.0)
     p.add_argument("--jobs", type=int, default=2)
     p.add_argument("--out", required=True, help="PNG; the numbers go to the same name with .json")
+    p.add_argument("--earlier", default=None,
+                   help="the JSON of an earlier curve of the same run on the same seeds (a resumed run whose early "
+                        "checkpoints are gone): its points before this run's first kept checkpoint lead the curve")
     args = p.parse_args(argv)
     run = Path(args.run)
     ckpts = sorted((run / "checkpoints").glob("ckpt_*.pt"))
@@ -64,10 +67,19 @@ def main(argv=None) -> int:
         rows = list(pool.map(play, *zip(*jobs)))
     ref = sum(r["total_reward"] for r in rows if r["policy"] == args.reference)
     curve = []
+    if args.earlier:
+        earlier = json.loads(Path(args.earlier).read_text())
+        if (earlier["seeds"], earlier["env"], earlier["reference"]) != (seeds, fields, args.reference):
+            raise SystemExit(f"{args.earlier} is a curve of other seeds, env or reference: "
+                             f"{earlier['seeds']}, {earlier['env']}, {earlier['reference']}")
+        first = min(d for d, pol in points if pol != args.start)  # this run's first kept checkpoint
+        curve = [c for c in earlier["curve"] if c["decisions"] < first and c["policy"] != args.start]
+        rows = [r for r in earlier["rows"] if any(r["policy"] == c["policy"] for c in curve)] + rows
     for decisions, pol in points:
         total = sum(r["total_reward"] for r in rows if r["policy"] == pol)
         curve.append(dict(decisions=decisions, policy=pol, share_pct=100.0 * total / ref))
         print(f"{decisions:>9} decisions  {100.0 * total / ref:6.1f} % of {args.reference}  ({pol})")
+    curve.sort(key=lambda c: c["decisions"])
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.with_suffix(".json").write_text(json.dumps(dict(seeds=seeds, env=fields, reference=args.reference,

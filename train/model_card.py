@@ -30,10 +30,26 @@ def _last(path: Path) -> float:
     return float(rows[-1][1])
 
 
+def _at_checkpoint(scalars: Path, checkpoint: str) -> tuple[int, float]:
+    """Decisions and training-loop seconds of a kept checkpoint ``.../checkpoints/ckpt_K.pt``: its
+    weights are those after update K - 1 (the counters' row of iteration K - 1)."""
+    k = int(Path(checkpoint).stem.split("_")[1])
+    def column(name):
+        with open(scalars / "counters" / f"{name}.csv") as f:
+            return {int(r[0]): float(r[1]) for r in csv.reader(f) if r}
+    iterations, wall = column("iteration"), column("wall_s")
+    step = next((st for st, it in iterations.items() if int(it) == k - 1), None)
+    if step is None:
+        raise SystemExit(f"iteration {k - 1} (before {checkpoint}) is not in {scalars}'s counters")
+    return step, wall[step]
+
+
 def _label(policy: str, name: str, bc_path: str, run_dir: str) -> str:
     if policy.startswith("checkpoint:"):
-        target = policy.split(":", 1)[1]
-        if Path(target).parent.name == Path(run_dir).name:
+        target = Path(policy.split(":", 1)[1])
+        if target.parent.name == "checkpoints":  # a kept checkpoint of the run
+            target = target.parent
+        if target.parent.name == Path(run_dir).name:
             return f"**{name}** (BC + PPO, shipped)"
         if Path(target).parent.name == Path(bc_path).parent.name:
             return "behaviour clone of greedy (the start)"
@@ -49,11 +65,15 @@ def _network(cfg: dict) -> str:
     return f"policy MLP {sizes} {cfg['activation']}"
 
 
-def card(name: str, bc: dict, run_dir: Path, evaluation: dict, notes: str = "", weights: Path | None = None) -> str:
+def card(name: str, bc: dict, run_dir: Path, evaluation: dict, notes: str = "", weights: Path | None = None,
+         checkpoint: str | None = None) -> str:
     cfg = json.loads((run_dir / "config.json").read_text())
     scalars = run_dir / "csv" / "scalars"
-    decisions = int(_last(scalars / "counters" / "decisions.csv"))
-    wall_s = _last(scalars / "counters" / "wall_s.csv")
+    if checkpoint:  # a kept checkpoint (chosen on validation episodes), not the run's last
+        decisions, wall_s = _at_checkpoint(scalars, checkpoint)
+    else:
+        decisions = int(_last(scalars / "counters" / "decisions.csv"))
+        wall_s = _last(scalars / "counters" / "wall_s.csv")
     rate = decisions / wall_s
     summary, rows = evaluation["summary"], evaluation["rows"]
     ref = summary["reference"]
@@ -146,11 +166,14 @@ def main(argv=None) -> int:
     p.add_argument("--run", required=True, help="the PPO run folder")
     p.add_argument("--evaluation", required=True, help="train/evaluate.py --out JSON")
     p.add_argument("--notes", default=None, help="a Markdown file of hand-written notes to include")
+    p.add_argument("--checkpoint", default=None,
+                   help="the kept checkpoint shipped (RUN/checkpoints/ckpt_K.pt); default: the run's last")
     p.add_argument("--out", required=True)
     args = p.parse_args(argv)
     notes = Path(args.notes).read_text() if args.notes else ""
     text = card(args.name, json.loads(Path(args.bc).read_text()), Path(args.run),
-                json.loads(Path(args.evaluation).read_text()), notes, Path(args.out).with_suffix(".pt"))
+                json.loads(Path(args.evaluation).read_text()), notes, Path(args.out).with_suffix(".pt"),
+                args.checkpoint)
     Path(args.out).write_text(text)
     print(f"wrote {args.out}")
     return 0
