@@ -21,6 +21,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # run from a checkout
 
+from train.eval_curve import decisions_at  # noqa: E402
+
 INTERACTIONS_GOAL = 3_500_000  # the paper's 3.3-3.7 M environment interactions per policy
 
 
@@ -30,18 +32,13 @@ def _last(path: Path) -> float:
     return float(rows[-1][1])
 
 
-def _at_checkpoint(scalars: Path, checkpoint: str) -> tuple[int, float]:
-    """Decisions and training-loop seconds of a kept checkpoint ``.../checkpoints/ckpt_K.pt``: its
-    weights are those after update K - 1 (the counters' row of iteration K - 1)."""
-    k = int(Path(checkpoint).stem.split("_")[1])
-    def column(name):
-        with open(scalars / "counters" / f"{name}.csv") as f:
-            return {int(r[0]): float(r[1]) for r in csv.reader(f) if r}
-    iterations, wall = column("iteration"), column("wall_s")
-    step = next((st for st, it in iterations.items() if int(it) == k - 1), None)
-    if step is None:
-        raise SystemExit(f"iteration {k - 1} (before {checkpoint}) is not in {scalars}'s counters")
-    return step, wall[step]
+def _at_checkpoint(run_dir: Path, checkpoint: str) -> tuple[int, float]:
+    """Decisions and training-loop seconds of a kept checkpoint ``.../checkpoints/ckpt_K.pt`` (its
+    weights are those after update K - 1: :func:`train.eval_curve.decisions_at`)."""
+    decisions = decisions_at(run_dir, int(Path(checkpoint).stem.split("_")[1]))
+    with open(run_dir / "csv" / "scalars" / "counters" / "wall_s.csv") as f:
+        wall_s = {int(r[0]): float(r[1]) for r in csv.reader(f) if r}
+    return decisions, wall_s[decisions]
 
 
 def _label(policy: str, name: str, bc_path: str, run_dir: str) -> str:
@@ -70,7 +67,7 @@ def card(name: str, bc: dict, run_dir: Path, evaluation: dict, notes: str = "", 
     cfg = json.loads((run_dir / "config.json").read_text())
     scalars = run_dir / "csv" / "scalars"
     if checkpoint:  # a kept checkpoint (chosen on validation episodes), not the run's last
-        decisions, wall_s = _at_checkpoint(scalars, checkpoint)
+        decisions, wall_s = _at_checkpoint(run_dir, checkpoint)
     else:
         decisions = int(_last(scalars / "counters" / "decisions.csv"))
         wall_s = _last(scalars / "counters" / "wall_s.csv")

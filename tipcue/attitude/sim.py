@@ -423,22 +423,23 @@ class AttitudeSim:
     def advance_recorded(self, n_steps: int, stop_when_settled=None, stop_on: str = "any",
                          stop_from_step: int = 0) -> Trajectory:
         """As :meth:`advance`, returning the :class:`Trajectory` at every instant reached."""
-        n, mask, mode, first = self._advance_args(n_steps, stop_when_settled, stop_on, stop_from_step)
-        rec = np.zeros((n + 1, self.n_satellites, K.N_REC))
         k_start = self._k
-        steps = self._run(n, mask, mode, first, rec)
-        rec = rec[: steps + 1]
-        t = self._t0 + (k_start + np.arange(steps + 1)) * self.config.control_period_s
+        rec = self._advance_rec(n_steps, stop_when_settled, stop_on, stop_from_step)
+        t = self._t0 + (k_start + np.arange(rec.shape[0])) * self.config.control_period_s
         return Trajectory.from_record(t, rec)
 
     def advance_error_norms(self, n_steps: int, stop_when_settled=None, stop_on: str = "any",
                             stop_from_step: int = 0) -> np.ndarray:
         """As :meth:`advance`, returning only ``|sigma_BR|`` [steps + 1, S] at every instant reached
         (the column of :meth:`advance_recorded`'s trajectory that the event loop reads)."""
+        return self._advance_rec(n_steps, stop_when_settled, stop_on, stop_from_step)[:, :, K.R_ERR_NORM]
+
+    def _advance_rec(self, n_steps, stop_when_settled, stop_on, stop_from_step) -> np.ndarray:
+        """:meth:`advance`, recording: the kernel's rows ``[steps + 1, S, N_REC]`` (``R_*`` columns)."""
         n, mask, mode, first = self._advance_args(n_steps, stop_when_settled, stop_on, stop_from_step)
         rec = np.zeros((n + 1, self.n_satellites, K.N_REC))
         steps = self._run(n, mask, mode, first, rec)
-        return rec[: steps + 1, :, K.R_ERR_NORM]
+        return rec[: steps + 1]
 
     def advance_time(self, duration_s: float, stop_when_settled=None, stop_on: str = "any") -> int:
         """:meth:`advance` by ``duration_s`` (an integer number of control periods)."""

@@ -60,7 +60,6 @@ from .actions import (
     SCAN_ACTIVE,
     SCAN_ENDS,
     WINDOW_CLOSED,
-    ActionKind,
     ActionTable,
     ScanPhases,
 )
@@ -73,7 +72,6 @@ from .observation import PLUS_EPISODE_SCALE_S, PLUS_TIME_CAP_S, TIME_SCALE_S, Ob
 _COVERAGE_POINT_STRIDE = 10
 #: Plus observation: where a scan started now would look (its active part), seconds ahead.
 _COVERAGE_LOOKAHEAD_S = (45.0, 90.0, 135.0)
-_IMAGE_KIND = int(ActionKind.IMAGE)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -180,7 +178,6 @@ class TipCueSimulation:
         self.actions = ActionTable(n, self.scan_phases)
         self.last_decision_k = np.zeros(n, dtype=np.int64)
         self.deciding = np.ones(n, dtype=bool)
-        self._never_settled = np.zeros(n, dtype=bool)  # settled[] where no satellite is imaging (unread)
         self.truncated = False
         self._obs_rows = np.full((n, self.n_obs), -1, dtype=np.intp)
         self.first_reveal_s = np.full(n_t, np.inf)
@@ -407,13 +404,12 @@ class TipCueSimulation:
         # What every action does at k, in one pass (an action's kind fixes which bits it can have,
         # so the handlers below, each ending some actions, cannot change another's bits).
         acts = self.actions
-        settled = self.attitude.settled if (acts.kind == _IMAGE_KIND).any() else self._never_settled
-        happening = acts.instant_flags(k, settled, flags)
+        happening = acts.instant_flags(k, self.attitude.settled, flags)
         if happening:
             if happening & IMAGES_NOW:
                 self._take_images(t, rewards, np.flatnonzero(flags & IMAGES_NOW))
             if happening & SCAN_ACTIVE:
-                self.actions.record_scanned(k, self.attitude.attitude_error_norm[None], self._scan_tol_mrp)
+                acts.record_scanned(k, self.attitude.attitude_error_norm[None], self._scan_tol_mrp)
             if happening & SCAN_ENDS:
                 done = np.flatnonzero(flags & SCAN_ENDS)
                 for s in done.tolist():
