@@ -59,6 +59,39 @@ def test_the_episode_loop_plays_as_a_plain_loop():
     assert not part.finished and part.steps == first + 1 and part.t_s == times[first]
 
 
+@pytest.mark.parametrize("policy", ["greedy", "random"])
+def test_the_episode_loop_plays_the_same_episode_through_arrays_and_dicts(policy):
+    """play_episode drives tipcue's env through step_arrays (no per-agent dicts) unless it must
+    hand out infos (on_step); both paths play the same episode: same counts, the same summed
+    rewards to the bit, the same event log row for row."""
+    from tipcue.env.loop import play_episode
+    from tipcue.policies import make_policy
+
+    cfg = dict(n_satellites=4, episode_orbits=0.4, target_rate_per_hour=900.0)
+    plays, logs = [], []
+    for on_step in (None, lambda infos: None):
+        env = tipcue.parallel_env(**cfg)
+        plays.append(play_episode(env, make_policy(policy, seed=5), seed=8, on_step=on_step))
+        logs.append(env.event_log.tables())
+    arrays, dicts = plays
+    assert arrays.decisions > 20
+    for field in ("steps", "decisions", "reward", "t_s", "n_agents", "terminated", "finished"):
+        assert getattr(arrays, field) == getattr(dicts, field), field
+    for name, table in logs[0].items():
+        assert np.array_equal(table, logs[1][name]), name
+
+
+def test_the_episode_loop_rejects_a_policy_that_skips_an_agent():
+    from tipcue.env.loop import play_episode
+
+    def one_action_only(obs, info):
+        return np.full(1, SCAN)
+
+    for on_step in (None, lambda infos: None):  # the array path and the dict path
+        with pytest.raises(ValueError, match="one action per deciding agent"):
+            play_episode(tipcue.parallel_env(n_satellites=3, episode_orbits=0.1), one_action_only, seed=0, on_step=on_step)
+
+
 # ----------------------------------------------------------------------------- API conformance
 def test_pettingzoo_parallel_api():
     env = tipcue.parallel_env(n_satellites=3, episode_orbits=0.3, target_rate_per_hour=800.0, seed=1)

@@ -45,15 +45,23 @@ def decide(policy: Policy, obs: dict, infos: dict, agents) -> dict:
     need = [a for a in agents if infos[a]["needs_action"]]
     if not need:
         return {}
-    acts = policy(np.stack([obs[a]["observation"] for a in need]),
-                  {"action_mask": np.stack([obs[a]["action_mask"] for a in need])})
+    acts = np.asarray(policy(np.stack([obs[a]["observation"] for a in need]),
+                             {"action_mask": np.stack([obs[a]["action_mask"] for a in need])}))
+    _check_batch(acts, len(need))
     return {a: int(x) for a, x in zip(need, acts)}
+
+
+def _check_batch(acts: np.ndarray, n_deciding: int) -> None:
+    if acts.shape != (n_deciding,):
+        raise ValueError(f"the policy must return one action per deciding agent: shape ({n_deciding},), got {acts.shape}")
 
 
 def play_episode(env, policy: Policy, seed: int | None = None, *, stop_at_t_s: float | None = None,
                  on_step: Callable[[dict], None] | None = None) -> EpisodePlay:
     """Reset ``env`` with ``seed`` and play ``policy`` until the episode ends (or, with ``stop_at_t_s``,
     until the simulation time reaches it); ``on_step(infos)`` after every step."""
+    if on_step is None and _has_array_step(env):
+        return _play_arrays(env, policy, seed, stop_at_t_s)
     t0 = time.perf_counter()
     obs, infos = env.reset(seed=seed)
     reset_wall_s = time.perf_counter() - t0
@@ -80,4 +88,46 @@ def play_episode(env, policy: Policy, seed: int | None = None, *, stop_at_t_s: f
         finished = True
     return EpisodePlay(steps=steps, decisions=decisions, reward=reward, t_s=t_s, n_agents=len(agents),
                        terminated=terminated, finished=finished, reset_wall_s=reset_wall_s,
+                       wall_s=time.perf_counter() - t0)
+
+
+def _has_array_step(env) -> bool:
+    """tipcue's own env (not a subclass that redefines ``step``): :func:`play_episode` can drive it
+    through ``step_arrays``, the same steps without the per-agent dicts."""
+    from .parallel import TipCueParallelEnv
+
+    return isinstance(env, TipCueParallelEnv) and type(env).step is TipCueParallelEnv.step
+
+
+def _play_arrays(env, policy: Policy, seed, stop_at_t_s) -> EpisodePlay:
+    """:func:`play_episode` through ``reset_arrays`` / ``step_arrays``: the policy gets the same
+    batches (the deciding agents' rows, agent order), the env the same actions."""
+    t0 = time.perf_counter()
+    out = env.reset_arrays(seed=seed)
+    reset_wall_s = time.perf_counter() - t0
+    n_agents = len(env.possible_agents)
+    actions = np.zeros(n_agents, dtype=np.int64)
+    steps = decisions = 0
+    reward = t_s = 0.0
+    finished = False
+    while env.agents:
+        if stop_at_t_s is not None and t_s >= stop_at_t_s:
+            break
+        need = np.flatnonzero(out.needs_action)
+        if need.size:
+            acts = np.asarray(policy(out.observation[need], {"action_mask": out.action_mask[need]}))
+            _check_batch(acts, need.size)
+            actions[need] = acts
+            decisions += need.size
+        out = env.step_arrays(actions)
+        steps += 1
+        reward += float(sum(out.reward.tolist()))
+        t_s = out.t_s
+        if out.truncated:
+            finished = True
+            break
+    else:
+        finished = True
+    return EpisodePlay(steps=steps, decisions=decisions, reward=reward, t_s=t_s, n_agents=n_agents,
+                       terminated=False, finished=finished, reset_wall_s=reset_wall_s,
                        wall_s=time.perf_counter() - t0)
