@@ -42,14 +42,9 @@ import math
 import numpy as np
 
 from ..attitude import AttitudeConfig, AttitudeSim, dcm_to_mrp, quat_to_dcm_NB, random_initial_state
-from ..mission import (
-    Knowledge,
-    RewardLedger,
-    build_target_tree,
-    compute_access_windows,
-    sample_targets,
-    scanned_targets,
-)
+from ..mission import Knowledge, RewardLedger, compute_access_windows, sample_targets
+from ..mission.geometry import ground_radius_to_central_angle_rad
+from ..mission.scanning import scanned_targets_unchecked
 from ..mission.upcoming import UpcomingTargets
 from ..orbit import Ephemeris, earth_rotation_angle_rad, random_epoch_utc
 from ..orbit.constants import OMEGA_EARTH_RAD_S, R_EARTH_M
@@ -113,6 +108,7 @@ class TipCueSimulation:
         )
         self._k_comm = control_steps(config.comm_period_s, tc, "comm_period_s") if config.comm != "none" else 0
         self._scan_tol_mrp = math.tan(math.radians(config.scan_nadir_tolerance_deg) / 4.0)
+        self._scan_radius_rad = float(ground_radius_to_central_angle_rad(config.scan_radius_km * 1e3))
         self._base_constellation = self.constellation
         self._ephemeris_duration_s = self.episode_s + 2 * tc
         self.attitude = AttitudeSim(self.n_satellites, self.attitude_config)
@@ -155,7 +151,6 @@ class TipCueSimulation:
             float(cfg.target_rate_per_hour) if cfg.target_rate_per_hour is not None else float(rate_rng.uniform(lo, hi))
         )
         self.targets = sample_targets(target_rng, self.rate_per_hour, self.episode_s)
-        self.target_tree = build_target_tree(self.targets.u_ecef)
         self.windows = compute_access_windows(
             self.ephemeris,
             self.theta0_rad,
@@ -482,8 +477,10 @@ class TipCueSimulation:
             r_eci, _ = self.ephemeris.at_time_major(t_seen)
             theta = self.theta0_rad + OMEGA_EARTH_RAD_S * t_seen
             r_ecef = eci_to_ecef(r_eci[:, s], theta)
-            revealed = scanned_targets(
-                self.target_tree, self.targets.appear_time_s, r_ecef, t_seen, self.config.scan_radius_km * 1e3
+            n_appeared = int(self.targets.n_appeared_by(t_seen[-1]))  # t_seen increases
+            revealed = scanned_targets_unchecked(
+                self.targets.u_ecef[:n_appeared], self.targets.appear_time_s[:n_appeared], r_ecef, t_seen,
+                self._scan_radius_rad,
             )
         if self.layout.plus:
             self.last_scan_end_s[s] = t

@@ -5,7 +5,7 @@ of the sub-satellite point. Given the instants at which a satellite was actively
 boresight near nadir (which instants qualify is the environment's business), a target is revealed
 when it lies inside that circle at one of those instants *and* had already appeared then.
 
-The check is exact at the given instants (a KD-tree over the target unit vectors proposes
+The check is exact at the given instants (a compiled pass over the target unit vectors proposes
 candidates, the exact central angle decides); pass instants as dense as the scan's time
 resolution (the environment's control step, e.g. 1 s: the ground track moves 6.6 km/s).
 """
@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 from scipy.spatial import cKDTree
 
@@ -76,11 +77,66 @@ def scanned_targets(
                                  math.pi * R_EARTH_M, low_open=True, unit="m")
     if r.shape[0] == 0 or n_tgt == 0:
         return np.zeros(0, dtype=np.intp)
-    lam = float(ground_radius_to_central_angle_rad(ground_radius_m))
-    p = r / r_norm[:, None]
-    # Candidates with a slightly larger chord, then the exact great-circle test.
+    return scanned_targets_unchecked(target_tree.data, appear, r, t, float(ground_radius_to_central_angle_rad(ground_radius_m)))
+
+
+def scanned_targets_unchecked(u_ecef, appear_time_s, r_sat_ecef_m, t_s, central_angle_rad_max: float) -> np.ndarray:
+    """:func:`scanned_targets` without argument checks, for the environment's per-scan path: the
+    target unit vectors ``u_ecef [T, 3]`` (any subset of the targets: the result indexes it), the
+    radius as a central angle; the other arguments valid as there (at least one instant)."""
+    lam = central_angle_rad_max
+    p = r_sat_ecef_m / np.linalg.norm(r_sat_ecef_m, axis=1)[:, None]
+    # Candidates within a slightly larger chord, then the exact great-circle test.
     chord = float(chord_from_central_angle(lam)) * (1.0 + 1e-9)
-    hits = target_tree.sparse_distance_matrix(cKDTree(p), chord, output_type="ndarray")
-    j, k = hits["i"], hits["j"]
-    seen = (central_angle_rad(target_tree.data[j], p[k]) <= lam) & (appear[j] <= t[k])
+    j, k = _candidate_pairs(u_ecef, appear_time_s, p, t_s, chord)
+    seen = (central_angle_rad(u_ecef[j], p[k]) <= lam) & (appear_time_s[j] <= t_s[k])
     return np.unique(j[seen]).astype(np.intp)
+
+
+@numba.njit(cache=True, nogil=True)
+def _candidate_pairs(u, appear, p, t, chord):
+    """Every (target j, instant k) with ``|u_j - p_k| <= chord`` and ``appear[j] <= max(t)``, the
+    targets in increasing order. One pass over the targets tests them against the cap around the
+    middle instant's point that holds every instant's circle (the triangle inequality of chords:
+    radius ``chord + max_k |p_mid - p_k|``), then the few inside against each instant: a scan's
+    instants are a short arc of the ground track, so the cap holds a small fraction of the targets
+    (the KD-tree this replaces cost more to query than this pass over all of them)."""
+    n_k = p.shape[0]
+    c = p[n_k // 2]
+    spread = 0.0
+    t_max = t[0]
+    for k in range(n_k):
+        d2 = (p[k, 0] - c[0]) ** 2 + (p[k, 1] - c[1]) ** 2 + (p[k, 2] - c[2]) ** 2
+        spread = max(spread, math.sqrt(d2))
+        t_max = max(t_max, t[k])
+    cap = (chord + spread) * (1.0 + 1e-9)
+    cap2 = cap * cap
+    chord2 = chord * chord
+    near = np.empty(u.shape[0], dtype=np.intp)
+    n_near = 0
+    for j in range(u.shape[0]):
+        if appear[j] > t_max:
+            continue
+        d2 = (u[j, 0] - c[0]) ** 2 + (u[j, 1] - c[1]) ** 2 + (u[j, 2] - c[2]) ** 2
+        if d2 <= cap2:
+            near[n_near] = j
+            n_near += 1
+    n_pairs = 0
+    for i in range(n_near):
+        for k in range(n_k):
+            n_pairs += _chord2(u, near[i], p, k) <= chord2
+    out_j = np.empty(n_pairs, dtype=np.intp)
+    out_k = np.empty(n_pairs, dtype=np.intp)
+    n = 0
+    for i in range(n_near):
+        for k in range(n_k):
+            if _chord2(u, near[i], p, k) <= chord2:
+                out_j[n] = near[i]
+                out_k[n] = k
+                n += 1
+    return out_j, out_k
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _chord2(u, j, p, k):
+    return (u[j, 0] - p[k, 0]) ** 2 + (u[j, 1] - p[k, 1]) ** 2 + (u[j, 2] - p[k, 2]) ** 2
