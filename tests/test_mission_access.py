@@ -374,3 +374,92 @@ def test_other_geometries_against_the_brute_force(constellation):
     errors, unmatched = _match(windows, reference, t_samples)
     assert unmatched.size == 0 or np.all(windows.t_close_s[unmatched] - windows.t_open_s[unmatched] < 1.0)
     assert np.abs(errors[:, :2]).max() < 0.06
+
+
+def _random_windows(rng, n_sat, n_tgt, n_rows):
+    """Random disjoint windows per (satellite, target) pair."""
+    sat, tgt, t_open, t_close = [], [], [], []
+    for _ in range(n_rows):
+        s, j = int(rng.integers(n_sat)), int(rng.integers(n_tgt))
+        start = float(rng.uniform(0, 1000))
+        sat.append(s), tgt.append(j), t_open.append(start), t_close.append(start + float(rng.uniform(0, 30)))
+    keep = []  # drop overlaps within a pair (windows of one pair are disjoint)
+    for i in np.argsort(t_open):
+        if all(not (sat[i] == sat[k] and tgt[i] == tgt[k] and t_open[i] <= t_close[k]) for k in keep):
+            keep.append(i)
+    pick = lambda a: np.asarray(a)[keep]  # noqa: E731
+    return mission.AccessWindows.from_rows(n_sat, n_tgt, 0.0, 1100.0, 1.0, pick(sat), pick(tgt), pick(t_open),
+                                           pick(t_close), np.zeros(len(keep), bool), np.zeros(len(keep), bool))
+
+
+def test_upcoming_lists_against_a_plain_loop():
+    """Random adds, removes (one target and several), broadcasts' news and reads as time goes on,
+    against lists kept by a plain loop over the window rows; the lists grow past their initial
+    capacity; a state saved before the flat lists (one array per satellite) loads and reads the same."""
+    import pickle
+
+    from tipcue.mission.upcoming import UpcomingTargets
+
+    rng = np.random.default_rng(5)
+    n_sat, n_tgt = 3, 300
+    w = _random_windows(rng, n_sat, n_tgt, 3000)
+    up = UpcomingTargets(w)
+    listed = [set() for _ in range(n_sat)]  # the reference: targets in each list
+    pair_rows = {}
+    for r in range(w.n_windows):
+        pair_rows.setdefault((int(w.sat[r]), int(w.target[r])), []).append(r)
+
+    def next_row(s, j, t):
+        rows = [r for r in pair_rows.get((s, j), []) if w.t_close_s[r] > t]
+        return min(rows, key=lambda r: w.t_close_s[r]) if rows else None
+
+    def expected(s, t):
+        rows = []
+        for j in sorted(listed[s]):
+            r = next_row(s, j, t)
+            if r is None:
+                listed[s].discard(j)
+            else:
+                rows.append(r)
+        return sorted(rows)
+
+    t = 0.0
+    for step in range(150):
+        t += float(rng.uniform(0, 8))
+        s = int(rng.integers(n_sat))
+        op = rng.random()
+        if op < 0.5:  # targets joining (never held ones), each with its next window
+            new = [j for j in rng.choice(n_tgt, size=int(rng.integers(1, 12)), replace=False).tolist()
+                   if j not in listed[s]]
+            up.add(s, np.array(new, dtype=np.intp), t)
+            listed[s] |= {j for j in new if next_row(s, j, t) is not None}
+        elif op < 0.7:
+            j = int(rng.integers(n_tgt))
+            up.remove(s, j)
+            listed[s].discard(j)
+        elif op < 0.85:
+            gone = rng.integers(n_tgt, size=int(rng.integers(1, 20)))
+            up.remove(s, gone)
+            listed[s] -= set(gone.tolist())
+        else:  # a broadcast's news: per receiver, targets leaving then targets joining
+            imaged = [np.unique(rng.integers(n_tgt, size=3)) for _ in range(n_sat)]
+            known = [np.array(sorted(set(rng.integers(n_tgt, size=4).tolist()) - listed[r] - set(imaged[r].tolist())),
+                              dtype=np.intp) for r in range(n_sat)]
+            off = lambda parts: np.r_[0, np.cumsum([p.size for p in parts])].astype(np.intp)  # noqa: E731
+            up.apply_news(off(imaged), np.concatenate(imaged), off(known), np.concatenate(known), t)
+            for r in range(n_sat):
+                listed[r] -= set(imaged[r].tolist())
+                listed[r] |= {j for j in known[r].tolist() if next_row(r, j, t) is not None}
+        if step % 3 == 0:
+            for r in range(n_sat):
+                assert up.rows(r, t).tolist() == expected(r, t)
+    assert up._rows.shape[1] > 64  # grown
+    # The layout saved before the flat lists: one array per satellite.
+    old = pickle.loads(pickle.dumps(up)).__dict__
+    old["_rows"] = [old["_rows"][s, : old["_n"][s]].copy() for s in range(n_sat)]
+    del old["_n"]
+    loaded = UpcomingTargets.__new__(UpcomingTargets)
+    loaded.__setstate__(old)
+    t += 50.0
+    for r in range(n_sat):
+        assert loaded.rows(r, t).tolist() == up.rows(r, t).tolist() == expected(r, t)

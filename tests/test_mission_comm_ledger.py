@@ -1,5 +1,6 @@
 """Communication (knowledge sharing) and the reward ledger, against hand-worked cases."""
 
+import copy
 import math
 
 import numpy as np
@@ -91,3 +92,59 @@ def test_ledger_pays_first_images_splits_ties_and_counts_duplicates():
     assert ledger.first_image_time_s[0] == 100.0
     # Conservation: the total paid equals the priorities of the imaged targets.
     assert ledger.total_reward == pytest.approx(priority[ledger.imaged].sum())
+
+
+def test_broadcast_against_a_plain_loop_over_random_news():
+    """Many random scans, images and broadcasts (free and range-like links) against sets kept by a
+    plain loop: the same K_s, I_s and, per receiver, the same sorted news."""
+    rng = np.random.default_rng(11)
+    n_sat, n_tgt = 5, 40
+    k = Knowledge(n_sat, n_tgt, CommConfig("free"))
+    known = [set() for _ in range(n_sat)]
+    imaged = [set() for _ in range(n_sat)]
+    pending = []  # (kind, sender, target)
+    for _ in range(200):
+        s = int(rng.integers(n_sat))
+        targets = rng.integers(n_tgt, size=int(rng.integers(0, 6)))
+        if rng.random() < 0.5:
+            new = k.learn_scanned(s, targets)
+            expect = sorted(set(targets.tolist()) - known[s])
+            known[s] |= set(expect)
+            pending += [("known", s, j) for j in expect]
+        else:
+            new = k.learn_imaged(s, targets)
+            expect = sorted(set(targets.tolist()) - imaged[s])
+            imaged[s] |= set(expect)
+            known[s] |= set(expect)
+            pending += [("imaged", s, j) for j in expect]
+        assert new.tolist() == expect
+        if rng.random() < 0.2:
+            new_known, new_imaged = k.broadcast()
+            for r in range(n_sat):
+                heard_img = {j for kind, snd, j in pending if kind == "imaged" and snd != r}
+                got_img = sorted(heard_img - imaged[r])
+                imaged[r] |= heard_img
+                known[r] |= heard_img
+                heard_known = {j for kind, snd, j in pending if kind == "known" and snd != r}
+                got_known = sorted(j for j in heard_known - known[r] if j not in imaged[r])
+                known[r] |= heard_known
+                assert new_imaged[r].tolist() == got_img and new_known[r].tolist() == got_known
+            pending = []
+        for r in range(n_sat):
+            assert set(np.flatnonzero(k.known[r]).tolist()) == known[r]
+            assert set(np.flatnonzero(k.imaged[r]).tolist()) == imaged[r]
+
+
+def test_knowledge_saved_before_the_flat_news_buffers_loads():
+    """An env state saved by the code before the flat pending buffers (per-satellite lists of
+    arrays) loads and broadcasts the same news."""
+    k = Knowledge(3, 10, CommConfig("free"))
+    k.learn_scanned(0, np.array([1, 2]))
+    k.learn_imaged(2, np.array([5]))
+    old = {key: copy.deepcopy(v) for key, v in k.__dict__.items() if key not in ("_pending", "_n_pending")}
+    old["_pending_known"] = [[np.array([1, 2])], [], []]
+    old["_pending_imaged"] = [[], [], [np.array([5])]]
+    loaded = Knowledge.__new__(Knowledge)
+    loaded.__setstate__(old)
+    for a, b in zip(loaded.broadcast(), k.broadcast()):
+        assert [x.tolist() for x in a] == [x.tolist() for x in b]

@@ -445,12 +445,7 @@ class TipCueSimulation:
         """Communication: every satellite's known and imaged sets are shared (``comm="range"``: within
         range); upcoming lists take the news."""
         r_eci = self.ephemeris.at(t)[0] if self.config.comm == "range" else None
-        new_known, new_imaged = self.knowledge.broadcast(r_eci)
-        for s in range(self.n_satellites):
-            if new_imaged[s].size:
-                self.upcoming.remove(s, new_imaged[s])
-            if new_known[s].size:
-                self.upcoming.add(s, new_known[s], t)
+        self.upcoming.apply_news(*self.knowledge.broadcast_arrays(r_eci), t)
 
     def _give_up_imaged_targets(self, t: float) -> None:
         """Imaging satellites that now know their target was imaged give up (unpaid)."""

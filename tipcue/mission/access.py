@@ -266,17 +266,23 @@ def _next_window_kernel(pair_key, pair_close_s, pair_order, key, t_s, out):
     two binary searches find the pair's block, a third the first window still open."""
     one_time = t_s.size == 1
     for q in range(key.size):
-        t = t_s[0] if one_time else t_s[q]
-        lo = np.searchsorted(pair_key, key[q], side="left")
-        end = np.searchsorted(pair_key, key[q], side="right")
-        hi = end
-        while lo < hi:
-            mid = (lo + hi) // 2
-            if pair_close_s[mid] <= t:
-                lo = mid + 1
-            else:
-                hi = mid
-        out[q] = pair_order[lo] if lo < end else -1
+        out[q] = next_window_row(pair_key, pair_close_s, pair_order, key[q], t_s[0] if one_time else t_s[q])
+
+
+@numba.njit(cache=True, nogil=True)
+def next_window_row(pair_key, pair_close_s, pair_order, key, t_s):
+    """The row of the first window of pair ``key`` (``sat * n_targets + target``) whose close is
+    after ``t_s``, or -1 (compiled callers: :mod:`tipcue.mission.upcoming`)."""
+    lo = np.searchsorted(pair_key, key, side="left")
+    end = np.searchsorted(pair_key, key, side="right")
+    hi = end
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if pair_close_s[mid] <= t_s:
+            lo = mid + 1
+        else:
+            hi = mid
+    return pair_order[lo] if lo < end else -1
 
 
 # ----------------------------------------------------------------------------- validation

@@ -18,6 +18,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
+import numba
 import numpy as np
 
 from ..checks import check_real
@@ -67,16 +68,46 @@ def line_of_sight_links(r_eci_m: np.ndarray, range_m: float, grazing_radius_m: f
 
 
 class Knowledge:
-    """Per-satellite known and imaged sets with the communication model that updates them."""
+    """Per-satellite known and imaged sets with the communication model that updates them.
+
+    The news each satellite has not broadcast yet is held in flat buffers (sender, target) that
+    :meth:`broadcast_arrays` delivers in one compiled pass."""
 
     def __init__(self, n_satellites: int, n_targets: int, comm: CommConfig):
         self.comm = comm
         self.n_satellites = n_satellites
         self.known = np.zeros((n_satellites, n_targets), dtype=bool)  # K_s
         self.imaged = np.zeros((n_satellites, n_targets), dtype=bool)  # I_s
-        self._pending_known: list[list[np.ndarray]] = [[] for _ in range(n_satellites)]
-        self._pending_imaged: list[list[np.ndarray]] = [[] for _ in range(n_satellites)]
+        # Pending news: entries [:n] of (sender, target), for known and imaged targets apart.
+        self._pending = {kind: (np.zeros(64, dtype=np.intp), np.zeros(64, dtype=np.intp)) for kind in ("known", "imaged")}
+        self._n_pending = {"known": 0, "imaged": 0}
         self.broadcasts = 0
+
+    def __setstate__(self, state: dict) -> None:
+        if "_pending_known" in state:  # saved by tipcue before the flat buffers (lists of arrays)
+            state = dict(state)
+            lists = {"known": state.pop("_pending_known"), "imaged": state.pop("_pending_imaged")}
+            state["_pending"], state["_n_pending"] = {}, {}
+            for kind, per_sat in lists.items():
+                sender = [np.full(a.size, s, dtype=np.intp) for s, p in enumerate(per_sat) for a in p]
+                target = [np.asarray(a, dtype=np.intp) for p in per_sat for a in p]
+                sender = np.concatenate(sender) if sender else np.zeros(0, dtype=np.intp)
+                target = np.concatenate(target) if target else np.zeros(0, dtype=np.intp)
+                cap = max(64, sender.size)
+                state["_pending"][kind] = (np.resize(sender, cap), np.resize(target, cap))
+                state["_n_pending"][kind] = sender.size
+        self.__dict__.update(state)
+
+    def _queue(self, kind: str, sat: int, targets: np.ndarray) -> None:
+        sender, target = self._pending[kind]
+        n, k = self._n_pending[kind], targets.size
+        if n + k > sender.size:
+            size = max(2 * sender.size, n + k)
+            sender, target = (np.resize(a, size) for a in (sender, target))
+            self._pending[kind] = sender, target
+        sender[n : n + k] = sat
+        target[n : n + k] = targets
+        self._n_pending[kind] = n + k
 
     def learn_scanned(self, sat: int, targets: np.ndarray) -> np.ndarray:
         """Add scanned ``targets`` to K_sat at once; returns those that were new to it (queued for broadcast)."""
@@ -84,7 +115,7 @@ class Knowledge:
         new = targets[~self.known[sat, targets]]
         self.known[sat, new] = True
         if new.size:
-            self._pending_known[sat].append(new)
+            self._queue("known", sat, new)
         return new
 
     def reveal_to_all(self, targets: slice) -> None:
@@ -101,7 +132,7 @@ class Knowledge:
                 return np.zeros(0, dtype=np.intp)
             self.known[sat, targets] = self.imaged[sat, targets] = True
             new = np.array([targets], dtype=np.intp)
-            self._pending_imaged[sat].append(new)
+            self._queue("imaged", sat, new)
             return new
         targets = np.asarray(targets, dtype=np.intp)
         if targets.size > 1:
@@ -110,11 +141,11 @@ class Knowledge:
         self.known[sat, new] = True
         self.imaged[sat, new] = True
         if new.size:
-            self._pending_imaged[sat].append(new)
+            self._queue("imaged", sat, new)
         return new
 
     def has_pending(self) -> bool:
-        return any(self._pending_known) or any(self._pending_imaged)
+        return self._n_pending["known"] > 0 or self._n_pending["imaged"] > 0
 
     def next_broadcast_time_s(self, t_s: float) -> float:
         """The first broadcast instant strictly after ``t_s`` (inf when nothing is ever shared)."""
@@ -134,41 +165,66 @@ class Knowledge:
             raise ValueError("range-limited communication needs the satellites' positions r_eci_m [S, 3]")
         return line_of_sight_links(r_eci_m, self.comm.range_km * 1e3, R_EARTH_M + self.comm.grazing_height_km * 1e3)
 
-    def broadcast(self, r_eci_m: np.ndarray | None = None):
+    def broadcast_arrays(self, r_eci_m: np.ndarray | None = None):
         """Deliver every satellite's pending news to the satellites that hear it.
 
-        Returns ``(new_known, new_imaged)``: per receiver, the targets that became known-and-not-imaged
-        to it, and those that became imaged to it, through this broadcast (sorted, unique).
+        Returns ``(imaged_offsets [S + 1], imaged_targets, known_offsets [S + 1], known_targets)``:
+        receiver r's targets that became imaged to it through this broadcast are
+        ``imaged_targets[imaged_offsets[r]:imaged_offsets[r + 1]]``, and those that became known and
+        not imaged to it ``known_targets[known_offsets[r]:known_offsets[r + 1]]`` (sorted, unique).
+        Images are delivered first: a target heard imaged is not news as a known one.
         """
         n = self.n_satellites
         if self.comm.mode == "range" and r_eci_m is None:
             raise ValueError("range-limited communication needs the satellites' positions r_eci_m [S, 3]")
         self.broadcasts += 1
-        empty = np.zeros(0, dtype=np.intp)
-        new_known = [empty] * n
-        new_imaged = [empty] * n
         if not self.has_pending():
-            return new_known, new_imaged
+            none = np.zeros(n + 1, dtype=np.intp)
+            return none, none[:0], none, none[:0]
         links = self.links(r_eci_m)
-        kinds = ((self._pending_imaged, True), (self._pending_known, False))
-        for pending, is_image in kinds:  # images first: a target heard imaged never joins the upcoming list
-            senders = [np.full(sum(a.size for a in p), s, dtype=np.intp) for s, p in enumerate(pending) if p]
-            if not senders:
+        news = []
+        for kind in ("imaged", "known"):
+            sender, target = self._pending[kind]
+            m = self._n_pending[kind]
+            news += _deliver(links, self.known, self.imaged, sender[:m], target[:m], kind == "imaged")
+            self._n_pending[kind] = 0
+        return tuple(news)
+
+    def broadcast(self, r_eci_m: np.ndarray | None = None):
+        """:meth:`broadcast_arrays` as lists: ``(new_known, new_imaged)``, per receiver, the targets
+        that became known-and-not-imaged to it, and those that became imaged to it (sorted, unique)."""
+        imaged_off, imaged, known_off, known = self.broadcast_arrays(r_eci_m)
+        n = self.n_satellites
+        return ([known[known_off[r] : known_off[r + 1]] for r in range(n)],
+                [imaged[imaged_off[r] : imaged_off[r + 1]] for r in range(n)])
+
+
+@numba.njit(cache=True, nogil=True)
+def _deliver(links, known, imaged, sender, target, is_image):
+    """Every receiver r hears the entries whose sender links to it: a heard image joins I_r (and
+    K_r), a heard known target K_r; returns the news per receiver as (offsets [S + 1], targets),
+    each receiver's sorted (an entry already in the set, or heard twice, is no news)."""
+    n_sat = links.shape[0]
+    offsets = np.zeros(n_sat + 1, dtype=np.intp)
+    out = np.empty(n_sat * target.size, dtype=np.intp)
+    m = 0
+    for r in range(n_sat):
+        start = m
+        for e in range(target.size):
+            if not links[sender[e], r]:
                 continue
-            sender = np.concatenate(senders)
-            target = np.concatenate([np.concatenate(p) for p in pending if p])
-            heard = links[sender].T  # [receiver, entry]
-            for r in np.flatnonzero(heard.any(axis=1)):
-                news = np.unique(target[heard[r]])
-                if is_image:
-                    news = news[~self.imaged[r, news]]
-                    self.imaged[r, news] = True
-                    self.known[r, news] = True
-                    new_imaged[r] = news
-                else:
-                    news = news[~self.known[r, news]]
-                    self.known[r, news] = True
-                    new_known[r] = news[~self.imaged[r, news]]
-        self._pending_known = [[] for _ in range(n)]
-        self._pending_imaged = [[] for _ in range(n)]
-        return new_known, new_imaged
+            j = target[e]
+            if is_image:
+                if not imaged[r, j]:
+                    imaged[r, j] = True
+                    known[r, j] = True
+                    out[m] = j
+                    m += 1
+            elif not known[r, j]:
+                known[r, j] = True
+                if not imaged[r, j]:
+                    out[m] = j
+                    m += 1
+        out[start:m] = np.sort(out[start:m])
+        offsets[r + 1] = m
+    return offsets, out[:m].copy()

@@ -1,74 +1,202 @@
 """Each satellite's upcoming targets: its known, not-yet-imaged targets whose next access window
 has not closed, ordered by that window's open time (the paper's N upcoming targets).
 
-Held incrementally: one sorted array of window rows per satellite, updated when targets join or
+Held incrementally: one sorted list of window rows per satellite, updated when targets join or
 leave K_s \\ I_s and when a held window closes (the target moves on to its next window, if any).
 Window rows of one satellite are numbered in order of opening (:class:`AccessWindows` sorts them by
 satellite, open time, target), so sorting rows sorts by open time.
+
+The lists are flat arrays updated by compiled kernels (the event loop's per-image and
+per-broadcast calls): ``rows [S, capacity]`` of which row ``s`` holds satellite s's list in its
+first ``n[s]`` entries (ascending), ``held [S, T]`` (target j is in s's list) and the earliest
+close time of each list (nothing moves on before it). The capacity grows as lists do.
 """
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
-from .access import AccessWindows
+from .access import AccessWindows, next_window_row
+
+_INITIAL_CAPACITY = 64
 
 
 class UpcomingTargets:
     def __init__(self, windows: AccessWindows):
         self.windows = windows
-        self._rows = [np.zeros(0, dtype=np.intp) for _ in range(windows.n_satellites)]
+        n_sat = windows.n_satellites
+        self._rows = np.zeros((n_sat, _INITIAL_CAPACITY), dtype=np.intp)
+        self._n = np.zeros(n_sat, dtype=np.intp)
         # Earliest close time of each satellite's held windows: nothing to move on before it.
-        self._next_close_s = np.full(windows.n_satellites, np.inf)
+        self._next_close_s = np.full(n_sat, np.inf)
         # held[s, j]: target j is in satellite s's list (cheap rejection in remove()).
-        self._held = np.zeros((windows.n_satellites, windows.n_targets), dtype=bool)
+        self._held = np.zeros((n_sat, windows.n_targets), dtype=bool)
 
-    def _set(self, sat: int, rows: np.ndarray) -> None:
-        self._held[sat, self.windows.target[self._rows[sat]]] = False
-        self._rows[sat] = rows
-        self._held[sat, self.windows.target[rows]] = True
-        self._next_close_s[sat] = self.windows.t_close_s[rows].min() if rows.size else np.inf
+    def __setstate__(self, state: dict) -> None:
+        rows = state.get("_rows")
+        if isinstance(rows, list):  # saved by tipcue before the flat lists (one array per satellite)
+            n = np.array([r.size for r in rows], dtype=np.intp)
+            flat = np.zeros((len(rows), max(_INITIAL_CAPACITY, int(n.max(initial=0)))), dtype=np.intp)
+            for s, r in enumerate(rows):
+                flat[s, : r.size] = r
+            state = {**state, "_rows": flat, "_n": n}
+        self.__dict__.update(state)
+
+    def _grow(self, need: int) -> None:
+        """Room for ``need`` rows in every list (a kernel that found too little room changed nothing)."""
+        cap = self._rows.shape[1]
+        grown = np.zeros((self._rows.shape[0], max(2 * cap, need)), dtype=np.intp)
+        grown[:, :cap] = self._rows
+        self._rows = grown
+
+    def _kernel_args(self):
+        w = self.windows
+        return (self._rows, self._n, self._held, self._next_close_s, w.target, w.t_close_s, w.pair_key,
+                w.pair_close_s, w.pair_order, w.n_targets)
 
     def add(self, sat: int, targets: np.ndarray, t_s: float) -> None:
         """Targets that just joined K_sat \\ I_sat (not already held) enter with their next window."""
         targets = np.asarray(targets, dtype=np.intp)
         if targets.size == 0:
             return
-        rows = self.windows.next_window_unchecked(np.full(targets.size, sat), targets, t_s)
-        rows = rows[rows >= 0]
-        if rows.size:  # new targets, so new rows: a sort of both is their union
-            self._rows[sat] = np.sort(np.concatenate((self._rows[sat], rows)))
-            self._held[sat, self.windows.target[rows]] = True
-            self._next_close_s[sat] = min(self._next_close_s[sat], self.windows.t_close_s[rows].min())
+        while need := _add(*self._kernel_args(), int(sat), targets, float(t_s)):
+            self._grow(need)
 
-    def remove(self, sat: int, targets: np.ndarray) -> None:
+    def remove(self, sat: int, targets) -> None:
         """Targets (an int or an array) that left K_sat \\ I_sat (imaged, by ``sat`` or as it heard)."""
-        rows = self._rows[sat]
         if isinstance(targets, (int, np.integer)):  # one image (the event loop's call)
-            if not self._held[sat, targets]:
-                return
-            kept = rows[self.windows.target[rows] != targets]
-        else:
-            targets = np.asarray(targets, dtype=np.intp)
-            if not (targets.size and self._held[sat, targets].any()):
-                return
-            held = self.windows.target[rows]
-            if targets.size <= 16:  # a few targets: one broadcast comparison beats np.isin's set-up
-                drop = (held[:, None] == targets[None, :]).any(axis=1)
-            else:
-                drop = np.isin(held, targets)
-            kept = rows[~drop]
-        self._rows[sat] = kept
-        self._held[sat, targets] = False  # none of them is held now
-        self._next_close_s[sat] = self.windows.t_close_s[kept].min() if kept.size else np.inf
+            if self._held[sat, targets]:
+                _remove(*self._kernel_args(), int(sat), np.full(1, targets, dtype=np.intp))
+            return
+        targets = np.asarray(targets, dtype=np.intp)
+        if targets.size:
+            _remove(*self._kernel_args(), int(sat), targets)
+
+    def apply_news(self, imaged_offsets, imaged_targets, known_offsets, known_targets, t_s: float) -> None:
+        """A broadcast's news (:meth:`tipcue.mission.Knowledge.broadcast_arrays`), every receiver at
+        once: receiver r's heard-imaged targets ``imaged_targets[imaged_offsets[r]:imaged_offsets[r +
+        1]]`` leave its list, then its newly known, not imaged ones (``known_*`` alike) enter it."""
+        args = (imaged_offsets, imaged_targets, known_offsets, known_targets, float(t_s))
+        while need := _apply_news(*self._kernel_args(), *args):
+            self._grow(need)
 
     def rows(self, sat: int, t_s: float) -> np.ndarray:
-        """All held window rows of ``sat`` at time ``t_s``, in order of opening (closed ones moved on)."""
-        rows = self._rows[sat]
+        """All held window rows of ``sat`` at time ``t_s``, in order of opening (closed ones moved
+        on; a copy)."""
         if self._next_close_s[sat] <= t_s:
-            closed = self.windows.t_close_s[rows] <= t_s
-            moving = self.windows.target[rows[closed]]
-            nxt = self.windows.next_window_unchecked(np.full(moving.size, sat), moving, t_s)
-            rows = np.sort(np.concatenate((rows[~closed], nxt[nxt >= 0])))  # other targets: disjoint
-            self._set(sat, rows)
-        return rows
+            _move_on(*self._kernel_args(), int(sat), float(t_s))
+        return self._rows[sat, : self._n[sat]].copy()
+
+
+# ----------------------------------------------------------------------------- compiled updates
+# Every kernel keeps the invariants: rows[s, :n[s]] ascending, held[s, j] iff target j has a row
+# there, next_close[s] the least close time of those rows (inf when none).
+@numba.njit(cache=True, nogil=True)
+def _least_close(rows, n, win_close, s):
+    least = np.inf
+    for i in range(n[s]):
+        least = min(least, win_close[rows[s, i]])
+    return least
+
+
+@numba.njit(cache=True, nogil=True)
+def _merge_in(rows, s, m, new):
+    """``rows[s, :m]`` (ascending) and ``new`` (ascending, disjoint from it) into ``rows[s, :m +
+    new.size]``, ascending: a merge from the back, in place."""
+    i, k = m - 1, new.size - 1
+    for out in range(m + new.size - 1, -1, -1):
+        if k < 0:
+            break
+        if i >= 0 and rows[s, i] > new[k]:
+            rows[s, out] = rows[s, i]
+            i -= 1
+        else:
+            rows[s, out] = new[k]
+            k -= 1
+
+
+@numba.njit(cache=True, nogil=True)
+def _add(rows, n, held, next_close, win_target, win_close, pair_key, pair_close, pair_order, n_targets, s,
+         targets, t_s):  # fmt: skip
+    """Returns 0, or (changing nothing) the capacity the list needs first."""
+    if n[s] + targets.size > rows.shape[1]:
+        return n[s] + targets.size
+    new = np.empty(targets.size, dtype=np.intp)
+    k = 0
+    for q in range(targets.size):
+        row = next_window_row(pair_key, pair_close, pair_order, s * n_targets + targets[q], t_s)
+        if row >= 0:
+            new[k] = row
+            k += 1
+            held[s, targets[q]] = True
+            next_close[s] = min(next_close[s], win_close[row])
+    if k:  # new targets, so new rows: merged into the list
+        _merge_in(rows, s, n[s], np.sort(new[:k]))
+        n[s] += k
+    return 0
+
+
+@numba.njit(cache=True, nogil=True)
+def _remove(rows, n, held, next_close, win_target, win_close, pair_key, pair_close, pair_order, n_targets, s,
+            targets):  # fmt: skip
+    any_held = False
+    for q in range(targets.size):
+        any_held |= held[s, targets[q]]
+        held[s, targets[q]] = False
+    if not any_held:
+        return
+    kept = 0  # the rows whose target is still held (held was true for every listed target)
+    for i in range(n[s]):
+        row = rows[s, i]
+        if held[s, win_target[row]]:
+            rows[s, kept] = row
+            kept += 1
+    n[s] = kept
+    next_close[s] = _least_close(rows, n, win_close, s)
+
+
+@numba.njit(cache=True, nogil=True)
+def _move_on(rows, n, held, next_close, win_target, win_close, pair_key, pair_close, pair_order, n_targets, s,
+             t_s):  # fmt: skip
+    """The targets whose held window closed by ``t_s`` move on to their next window (or leave)."""
+    m = n[s]
+    moved = np.empty(m, dtype=np.intp)
+    n_moved = kept = 0
+    for i in range(m):
+        row = rows[s, i]
+        if win_close[row] <= t_s:
+            target = win_target[row]
+            nxt = next_window_row(pair_key, pair_close, pair_order, s * n_targets + target, t_s)
+            if nxt >= 0:
+                moved[n_moved] = nxt
+                n_moved += 1
+            else:
+                held[s, target] = False
+        else:
+            rows[s, kept] = row
+            kept += 1
+    _merge_in(rows, s, kept, np.sort(moved[:n_moved]))  # other targets: disjoint rows
+    n[s] = kept + n_moved
+    next_close[s] = _least_close(rows, n, win_close, s)
+
+
+@numba.njit(cache=True, nogil=True)
+def _apply_news(rows, n, held, next_close, win_target, win_close, pair_key, pair_close, pair_order, n_targets,
+                imaged_offsets, imaged_targets, known_offsets, known_targets, t_s):  # fmt: skip
+    """Returns 0, or (changing nothing) the capacity the lists need first."""
+    need = 0
+    for r in range(n.size):
+        need = max(need, n[r] + known_offsets[r + 1] - known_offsets[r])
+    if need > rows.shape[1]:
+        return need
+    for r in range(n.size):
+        lo, hi = imaged_offsets[r], imaged_offsets[r + 1]
+        if hi > lo:
+            _remove(rows, n, held, next_close, win_target, win_close, pair_key, pair_close, pair_order, n_targets, r,
+                    imaged_targets[lo:hi])  # fmt: skip
+        lo, hi = known_offsets[r], known_offsets[r + 1]
+        if hi > lo:
+            _add(rows, n, held, next_close, win_target, win_close, pair_key, pair_close, pair_order, n_targets, r,
+                 known_targets[lo:hi], t_s)  # fmt: skip
+    return 0
