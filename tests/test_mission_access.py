@@ -458,6 +458,7 @@ def test_upcoming_lists_against_a_plain_loop():
     old = pickle.loads(pickle.dumps(up)).__dict__
     old["_rows"] = [old["_rows"][s, : old["_n"][s]].copy() for s in range(n_sat)]
     del old["_n"]
+    old["_held"] = old.pop("_row_of") >= 0
     loaded = UpcomingTargets.__new__(UpcomingTargets)
     loaded.__setstate__(old)
     t += 50.0

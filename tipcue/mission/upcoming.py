@@ -8,8 +8,9 @@ satellite, open time, target), so sorting rows sorts by open time.
 
 The lists are flat arrays updated by compiled kernels (the event loop's per-image and
 per-broadcast calls): ``rows [S, capacity]`` of which row ``s`` holds satellite s's list in its
-first ``n[s]`` entries (ascending), ``held [S, T]`` (target j is in s's list) and the earliest
-close time of each list (nothing moves on before it). The capacity grows as lists do.
+first ``n[s]`` entries (ascending), ``row_of [S, T]`` (the row of target j in s's list, -1: none;
+a removal finds its place by binary search) and the earliest close time of each list (nothing
+moves on before it). The capacity grows as lists do.
 """
 
 from __future__ import annotations
@@ -30,8 +31,8 @@ class UpcomingTargets:
         self._n = np.zeros(n_sat, dtype=np.intp)
         # Earliest close time of each satellite's held windows: nothing to move on before it.
         self._next_close_s = np.full(n_sat, np.inf)
-        # held[s, j]: target j is in satellite s's list (cheap rejection in remove()).
-        self._held = np.zeros((n_sat, windows.n_targets), dtype=bool)
+        # row_of[s, j]: the row of target j in satellite s's list (-1: not in it).
+        self._row_of = np.full((n_sat, windows.n_targets), -1, dtype=np.int32)
 
     def __setstate__(self, state: dict) -> None:
         rows = state.get("_rows")
@@ -40,7 +41,10 @@ class UpcomingTargets:
             flat = np.zeros((len(rows), max(_INITIAL_CAPACITY, int(n.max(initial=0)))), dtype=np.intp)
             for s, r in enumerate(rows):
                 flat[s, : r.size] = r
-            state = {**state, "_rows": flat, "_n": n}
+            row_of = np.full(state["_held"].shape, -1, dtype=np.int32)
+            for s, r in enumerate(rows):
+                row_of[s, state["windows"].target[r]] = r
+            state = {k: v for k, v in state.items() if k != "_held"} | {"_rows": flat, "_n": n, "_row_of": row_of}
         self.__dict__.update(state)
 
     def _grow(self, need: int) -> None:
@@ -52,7 +56,7 @@ class UpcomingTargets:
 
     def _kernel_args(self):
         w = self.windows
-        return (self._rows, self._n, self._held, self._next_close_s, w.target, w.t_close_s, w.pair_key,
+        return (self._rows, self._n, self._row_of, self._next_close_s, w.target, w.t_close_s, w.pair_key,
                 w.pair_close_s, w.pair_order, w.n_targets)
 
     def add(self, sat: int, targets: np.ndarray, t_s: float) -> None:
@@ -66,7 +70,7 @@ class UpcomingTargets:
     def remove(self, sat: int, targets) -> None:
         """Targets (an int or an array) that left K_sat \\ I_sat (imaged, by ``sat`` or as it heard)."""
         if isinstance(targets, (int, np.integer)):  # one image (the event loop's call)
-            if self._held[sat, targets]:
+            if self._row_of[sat, targets] >= 0:
                 _remove(*self._kernel_args(), int(sat), np.full(1, targets, dtype=np.intp))
             return
         targets = np.asarray(targets, dtype=np.intp)
@@ -90,8 +94,8 @@ class UpcomingTargets:
 
 
 # ----------------------------------------------------------------------------- compiled updates
-# Every kernel keeps the invariants: rows[s, :n[s]] ascending, held[s, j] iff target j has a row
-# there, next_close[s] the least close time of those rows (inf when none).
+# Every kernel keeps the invariants: rows[s, :n[s]] ascending, row_of[s, j] the row of target j
+# there (-1: none), next_close[s] the least close time of those rows (inf when none).
 @numba.njit(cache=True, nogil=True)
 def _least_close(rows, n, win_close, s):
     least = np.inf
@@ -117,7 +121,7 @@ def _merge_in(rows, s, m, new):
 
 
 @numba.njit(cache=True, nogil=True)
-def _add(rows, n, held, next_close, win_target, win_close, pair_key, pair_close, pair_order, n_targets, s,
+def _add(rows, n, row_of, next_close, win_target, win_close, pair_key, pair_close, pair_order, n_targets, s,
          targets, t_s):  # fmt: skip
     """Returns 0, or (changing nothing) the capacity the list needs first."""
     if n[s] + targets.size > rows.shape[1]:
@@ -129,7 +133,7 @@ def _add(rows, n, held, next_close, win_target, win_close, pair_key, pair_close,
         if row >= 0:
             new[k] = row
             k += 1
-            held[s, targets[q]] = True
+            row_of[s, targets[q]] = row
             next_close[s] = min(next_close[s], win_close[row])
     if k:  # new targets, so new rows: merged into the list
         _merge_in(rows, s, n[s], np.sort(new[:k]))
@@ -138,26 +142,26 @@ def _add(rows, n, held, next_close, win_target, win_close, pair_key, pair_close,
 
 
 @numba.njit(cache=True, nogil=True)
-def _remove(rows, n, held, next_close, win_target, win_close, pair_key, pair_close, pair_order, n_targets, s,
+def _remove(rows, n, row_of, next_close, win_target, win_close, pair_key, pair_close, pair_order, n_targets, s,
             targets):  # fmt: skip
-    any_held = False
+    least_gone = False  # a removed row held the least close time: look it up again
+    m = n[s]
     for q in range(targets.size):
-        any_held |= held[s, targets[q]]
-        held[s, targets[q]] = False
-    if not any_held:
-        return
-    kept = 0  # the rows whose target is still held (held was true for every listed target)
-    for i in range(n[s]):
-        row = rows[s, i]
-        if held[s, win_target[row]]:
-            rows[s, kept] = row
-            kept += 1
-    n[s] = kept
-    next_close[s] = _least_close(rows, n, win_close, s)
+        row = row_of[s, targets[q]]
+        if row < 0:
+            continue
+        row_of[s, targets[q]] = -1
+        i = np.searchsorted(rows[s, :m], row)
+        rows[s, i : m - 1] = rows[s, i + 1 : m].copy()
+        m -= 1
+        least_gone |= win_close[row] == next_close[s]
+    n[s] = m
+    if least_gone:
+        next_close[s] = _least_close(rows, n, win_close, s)
 
 
 @numba.njit(cache=True, nogil=True)
-def _move_on(rows, n, held, next_close, win_target, win_close, pair_key, pair_close, pair_order, n_targets, s,
+def _move_on(rows, n, row_of, next_close, win_target, win_close, pair_key, pair_close, pair_order, n_targets, s,
              t_s):  # fmt: skip
     """The targets whose held window closed by ``t_s`` move on to their next window (or leave)."""
     m = n[s]
@@ -168,11 +172,10 @@ def _move_on(rows, n, held, next_close, win_target, win_close, pair_key, pair_cl
         if win_close[row] <= t_s:
             target = win_target[row]
             nxt = next_window_row(pair_key, pair_close, pair_order, s * n_targets + target, t_s)
+            row_of[s, target] = nxt  # -1: no window left, it leaves the list
             if nxt >= 0:
                 moved[n_moved] = nxt
                 n_moved += 1
-            else:
-                held[s, target] = False
         else:
             rows[s, kept] = row
             kept += 1
@@ -182,7 +185,7 @@ def _move_on(rows, n, held, next_close, win_target, win_close, pair_key, pair_cl
 
 
 @numba.njit(cache=True, nogil=True)
-def _apply_news(rows, n, held, next_close, win_target, win_close, pair_key, pair_close, pair_order, n_targets,
+def _apply_news(rows, n, row_of, next_close, win_target, win_close, pair_key, pair_close, pair_order, n_targets,
                 imaged_offsets, imaged_targets, known_offsets, known_targets, t_s):  # fmt: skip
     """Returns 0, or (changing nothing) the capacity the lists need first."""
     need = 0
@@ -193,10 +196,10 @@ def _apply_news(rows, n, held, next_close, win_target, win_close, pair_key, pair
     for r in range(n.size):
         lo, hi = imaged_offsets[r], imaged_offsets[r + 1]
         if hi > lo:
-            _remove(rows, n, held, next_close, win_target, win_close, pair_key, pair_close, pair_order, n_targets, r,
-                    imaged_targets[lo:hi])  # fmt: skip
+            _remove(rows, n, row_of, next_close, win_target, win_close, pair_key, pair_close, pair_order, n_targets,
+                    r, imaged_targets[lo:hi])  # fmt: skip
         lo, hi = known_offsets[r], known_offsets[r + 1]
         if hi > lo:
-            _add(rows, n, held, next_close, win_target, win_close, pair_key, pair_close, pair_order, n_targets, r,
+            _add(rows, n, row_of, next_close, win_target, win_close, pair_key, pair_close, pair_order, n_targets, r,
                  known_targets[lo:hi], t_s)  # fmt: skip
     return 0
