@@ -450,9 +450,15 @@ def test_upcoming_lists_against_a_plain_loop():
             for r in range(n_sat):
                 listed[r] -= set(imaged[r].tolist())
                 listed[r] |= {j for j in known[r].tolist() if next_row(r, j, t) is not None}
-        if step % 3 == 0:
+        if step % 6 == 0:
             for r in range(n_sat):
                 assert up.rows(r, t).tolist() == expected(r, t)
+        elif step % 3 == 0:  # the observation's read: the first 5 rows of some lists, -1 padded
+            sats = np.array([2, 0])
+            first, counts = up.first_rows(sats, t, 5)
+            for i, r in enumerate(sats.tolist()):
+                want = expected(r, t)
+                assert counts[i] == len(want) and first[i].tolist() == (want + [-1] * 5)[:5]
     assert up._rows.shape[1] > 64  # grown
     # The layout saved before the flat lists: one array per satellite.
     old = pickle.loads(pickle.dumps(up)).__dict__

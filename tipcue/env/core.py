@@ -228,17 +228,12 @@ class TipCueSimulation:
         Also fixes which window each of their image actions refers to (until they next observe).
         """
         t = self.t_s
-        rows = np.full((sats.size, self.n_obs), -1, dtype=np.intp)
-        counts = np.zeros(sats.size)  # every upcoming target, not only the first N (plus observation)
         if self._oracle:
             self._oracle_reveal()
-        for i, s in enumerate(sats.tolist()):
-            if self._oracle:
+            for s in sats.tolist():
                 self._oracle_list(s)
-            upcoming = self.upcoming.rows(s, t)
-            held = upcoming[: self.n_obs]
-            rows[i, : held.size] = held
-            counts[i] = upcoming.size
+        # counts: every upcoming target, not only the first N (plus observation)
+        rows, counts = self.upcoming.first_rows(sats, t, self.n_obs)
         self._obs_rows[sats] = rows
         valid = rows >= 0
         w = self.windows

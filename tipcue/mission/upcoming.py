@@ -85,6 +85,15 @@ class UpcomingTargets:
         while need := _apply_news(*self._kernel_args(), *args):
             self._grow(need)
 
+    def first_rows(self, sats: np.ndarray, t_s: float, n: int):
+        """For satellites ``sats [M]`` at ``t_s``: the first ``n`` rows of each list ``[M, n]``
+        (-1 past its end) and each list's length ``[M]`` (one compiled call; closed ones moved on)."""
+        sats = np.asarray(sats, dtype=np.intp)
+        out = np.empty((sats.size, n), dtype=np.intp)
+        counts = np.empty(sats.size, dtype=np.intp)
+        _first_rows(*self._kernel_args(), sats, float(t_s), out, counts)
+        return out, counts
+
     def rows(self, sat: int, t_s: float) -> np.ndarray:
         """All held window rows of ``sat`` at time ``t_s``, in order of opening (closed ones moved
         on; a copy)."""
@@ -203,3 +212,16 @@ def _apply_news(rows, n, row_of, next_close, win_target, win_close, pair_key, pa
             _add(rows, n, row_of, next_close, win_target, win_close, pair_key, pair_close, pair_order, n_targets, r,
                  known_targets[lo:hi], t_s)  # fmt: skip
     return 0
+
+
+@numba.njit(cache=True, nogil=True)
+def _first_rows(rows, n, row_of, next_close, win_target, win_close, pair_key, pair_close, pair_order, n_targets,
+                sats, t_s, out, counts):  # fmt: skip
+    for i in range(sats.size):
+        s = sats[i]
+        if next_close[s] <= t_s:
+            _move_on(rows, n, row_of, next_close, win_target, win_close, pair_key, pair_close, pair_order, n_targets,
+                     s, t_s)  # fmt: skip
+        counts[i] = n[s]
+        for k in range(out.shape[1]):
+            out[i, k] = rows[s, k] if k < n[s] else -1
