@@ -86,21 +86,27 @@ def scanned_targets_unchecked(u_ecef, appear_time_s, r_sat_ecef_m, t_s, central_
     radius as a central angle; the other arguments valid as there (at least one instant)."""
     lam = central_angle_rad_max
     p = r_sat_ecef_m / np.linalg.norm(r_sat_ecef_m, axis=1)[:, None]
-    # Candidates within a slightly larger chord, then the exact great-circle test.
-    chord = float(chord_from_central_angle(lam)) * (1.0 + 1e-9)
-    j, k = _candidate_pairs(u_ecef, appear_time_s, p, t_s, chord)
+    # A chord 1e-9 (relative) inside the circle's decides a pair at once (seen: the rounding of
+    # the squared chord of unit vectors and of the exact angle is ~1e-15); a chord 1e-9 outside it
+    # bounds the candidates. Pairs in between (about none) take the exact great-circle test.
+    chord = float(chord_from_central_angle(lam))
+    sure, j, k = _scan_pairs(u_ecef, appear_time_s, p, t_s, chord * (1.0 - 1e-9), chord * (1.0 + 1e-9))
+    if j.size == 0:
+        return sure
     seen = (central_angle_rad(u_ecef[j], p[k]) <= lam) & (appear_time_s[j] <= t_s[k])
-    return np.unique(j[seen]).astype(np.intp)
+    return np.union1d(sure, j[seen]).astype(np.intp)
 
 
 @numba.njit(cache=True, nogil=True)
-def _candidate_pairs(u, appear, p, t, chord):
-    """Every (target j, instant k) with ``|u_j - p_k| <= chord`` and ``appear[j] <= max(t)``, the
-    targets in increasing order. One pass over the targets tests them against the cap around the
-    middle instant's point that holds every instant's circle (the triangle inequality of chords:
-    radius ``chord + max_k |p_mid - p_k|``), then the few inside against each instant: a scan's
-    instants are a short arc of the ground track, so the cap holds a small fraction of the targets
-    (the KD-tree this replaces cost more to query than this pass over all of them)."""
+def _scan_pairs(u, appear, p, t, chord_in, chord_out):
+    """Over the pairs (j, k) with ``appear[j] <= t[k]``: the targets ``j`` (ascending) with a pair
+    ``|u_j - p_k| <= chord_in``, and the other pairs with ``|u_j - p_k| <= chord_out`` (to be
+    decided exactly). One pass
+    over the targets tests them against the cap around the middle instant's point that holds
+    every instant's circle (the triangle inequality of chords: radius ``chord_out + max_k |p_mid -
+    p_k|``), then the few inside against each instant: a scan's instants are a short arc of the
+    ground track, so the cap holds a small fraction of the targets (the KD-tree this replaces cost
+    more to query than this pass over all of them)."""
     n_k = p.shape[0]
     c = p[n_k // 2]
     spread = 0.0
@@ -109,32 +115,37 @@ def _candidate_pairs(u, appear, p, t, chord):
         d2 = (p[k, 0] - c[0]) ** 2 + (p[k, 1] - c[1]) ** 2 + (p[k, 2] - c[2]) ** 2
         spread = max(spread, math.sqrt(d2))
         t_max = max(t_max, t[k])
-    cap = (chord + spread) * (1.0 + 1e-9)
-    cap2 = cap * cap
-    chord2 = chord * chord
-    near = np.empty(u.shape[0], dtype=np.intp)
-    n_near = 0
+    cap = (chord_out + spread) * (1.0 + 1e-9)
+    cap2, in2, out2 = cap * cap, chord_in * chord_in, chord_out * chord_out
+    sure = np.empty(u.shape[0], dtype=np.intp)
+    n_sure = 0
+    maybe_j = np.empty(16, dtype=np.intp)
+    maybe_k = np.empty(16, dtype=np.intp)
+    n_maybe = 0
     for j in range(u.shape[0]):
         if appear[j] > t_max:
             continue
         d2 = (u[j, 0] - c[0]) ** 2 + (u[j, 1] - c[1]) ** 2 + (u[j, 2] - c[2]) ** 2
-        if d2 <= cap2:
-            near[n_near] = j
-            n_near += 1
-    n_pairs = 0
-    for i in range(n_near):
+        if d2 > cap2:
+            continue
+        first_maybe = n_maybe
         for k in range(n_k):
-            n_pairs += _chord2(u, near[i], p, k) <= chord2
-    out_j = np.empty(n_pairs, dtype=np.intp)
-    out_k = np.empty(n_pairs, dtype=np.intp)
-    n = 0
-    for i in range(n_near):
-        for k in range(n_k):
-            if _chord2(u, near[i], p, k) <= chord2:
-                out_j[n] = near[i]
-                out_k[n] = k
-                n += 1
-    return out_j, out_k
+            if appear[j] > t[k]:  # not there yet at k: the pair cannot count
+                continue
+            d2 = (u[j, 0] - p[k, 0]) ** 2 + (u[j, 1] - p[k, 1]) ** 2 + (u[j, 2] - p[k, 2]) ** 2
+            if d2 <= in2:
+                sure[n_sure] = j
+                n_sure += 1
+                n_maybe = first_maybe  # decided: its undecided pairs are not needed
+                break
+            if d2 <= out2:
+                if n_maybe == maybe_j.size:
+                    maybe_j = np.concatenate((maybe_j, np.empty_like(maybe_j)))
+                    maybe_k = np.concatenate((maybe_k, np.empty_like(maybe_k)))
+                maybe_j[n_maybe] = j
+                maybe_k[n_maybe] = k
+                n_maybe += 1
+    return sure[:n_sure].copy(), maybe_j[:n_maybe].copy(), maybe_k[:n_maybe].copy()
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
