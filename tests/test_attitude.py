@@ -639,6 +639,45 @@ def test_stop_when_settled(orbit3):
         sim.advance(10, stop_when_settled=0, stop_from_step=2)
 
 
+def test_stop_from_each_satellites_own_instant(orbit3):
+    """advance(stop_from_step=[S] ints): each satellite's settledness counts from its own instant
+    on (the event loop's windows opening at different instants) and advance_watching, the event
+    loop's unchecked form, stops at the same instant with the same recorded error norms; against
+    a reference stepped one instant at a time."""
+    from tipcue.attitude import NEVER_STEP
+
+    def fresh():
+        sim = AttitudeSim(3, ephemeris=orbit3)
+        sim.reset_random(np.random.default_rng(4))
+        sim.point_nadir()
+        return sim
+
+    ref = fresh()
+    settled = [ref.settled.copy()]
+    norms = [ref.attitude_error_norm.copy()]
+    for _ in range(400):
+        ref.advance(1)
+        settled.append(ref.settled.copy())
+        norms.append(ref.attitude_error_norm.copy())
+    settled, norms = np.array(settled), np.array(norms)
+    first = [int(np.flatnonzero(settled[:, s])[0]) for s in range(3)]
+    assert len(set(first)) == 3  # the three settle at different instants
+    late = sorted(first)[1] + 5  # the earliest settler is watched only from after the second settles
+    stop_from = np.array([NEVER_STEP, late, 1])
+    mask = stop_from != NEVER_STEP
+    want = min(k for k in range(1, 401) if any(settled[k, s] and k >= stop_from[s] for s in np.flatnonzero(mask)))
+    per = fresh()
+    assert per.advance(400, stop_when_settled=mask, stop_from_step=np.where(mask, stop_from, 0)) == want
+    fast = fresh()
+    steps, rec = fast.advance_watching(400, stop_from.astype(np.int64), True)
+    assert steps == want and np.array_equal(rec, norms[: want + 1])
+    assert np.array_equal(fast.sigma_BN, per.sigma_BN)
+    with pytest.raises(ValueError, match="stop_on='any'"):
+        fresh().advance(10, stop_when_settled=mask, stop_from_step=np.zeros(3, dtype=int), stop_on="all")
+    with pytest.raises(ValueError, match="ints >= 0"):
+        fresh().advance(10, stop_when_settled=mask, stop_from_step=np.array([0, -1, 0]))
+
+
 def test_hold_captures_the_current_attitude():
     sim = AttitudeSim(1)
     sim.reset(np.array([[0.1, 0.2, -0.1]]), np.array([[0.01, 0.0, 0.0]]), np.zeros((1, 3)))

@@ -507,7 +507,7 @@ def test_make_gym_env_sizes_the_peers_after_the_overrides():
 
 def test_fused_action_queries_match_the_per_kind_queries():
     """ActionTable.instant_flags and plan_advance (one compiled pass) against the table's own
-    per-kind numpy queries and a plain min over k_events, on random tables of every kind."""
+    per-kind numpy queries and a plain min over k_end, on random tables of every kind."""
     from tipcue.env.actions import (
         IMAGES_NOW, MASKED_ENDS, NEVER, SCAN_ACTIVE, SCAN_ENDS, WINDOW_CLOSED, ActionTable, ScanPhases,
     )
@@ -541,10 +541,14 @@ def test_fused_action_queries_match_the_per_kind_queries():
         for bit, mask in want.items():
             np.testing.assert_array_equal((flags & bit) != 0, mask, err_msg=f"trial {trial}, bit {bit}")
         assert any_flag == int(np.bitwise_or.reduce(flags))
-        watch, active = np.zeros(n, dtype=bool), np.ones(n, dtype=bool)
         k_cap = int(rng.integers(k_now + 1, k_now + 60))
-        nxt = table.plan_advance(k_now, k_cap, watch, active)
-        later = [int(e) for e in table.k_events.ravel() if k_now < e < NEVER]
-        assert nxt == min(later + [k_cap])
-        np.testing.assert_array_equal(watch, table.imaging_window_open(k_now + 1))
-        np.testing.assert_array_equal(active, table.scan_active(k_now + 1))
+        stop_from = np.zeros(n, dtype=np.int64)
+        nxt, record = table.plan_advance(k_now, k_cap, stop_from, -7)
+        later = [int(e) for e in table.k_end if k_now < e < NEVER]
+        assert nxt == min(later + [k_cap]) == min(table.next_end_after(k_now), k_cap)
+        watch_from = table.watch_from(k_now)
+        np.testing.assert_array_equal(stop_from, np.where(watch_from == NEVER, -7, watch_from - k_now))
+        assert record == any(table.scan_active(kk).any() for kk in range(k_now + 1, nxt + 1))
+        for s in range(n):  # watch_from by its definition, row by row
+            waiting = table.kind[s] == 2 and table.k_open[s] <= table.k_last[s]
+            assert watch_from[s] == (max(table.k_open[s], k_now + 1) if waiting else NEVER)

@@ -26,7 +26,7 @@ from .mrp import (
 )
 from .pointing import PointingMode
 from .config import RPM_TO_RAD_S, AttitudeConfig, FlightSoftwareParameters
-from .sim import AttitudeDivergenceError, AttitudeSim, random_initial_state
+from .sim import NEVER_STEP, AttitudeDivergenceError, AttitudeSim, random_initial_state
 from .trajectory import Trajectory
 from .profiles import ATTITUDE_FIELDS, ATTITUDE_PROFILES, DEFAULT_PROFILE, attitude_config
 from .slew import SlewResult, slew
@@ -51,6 +51,7 @@ __all__ = [
     "FlightSoftwareParameters",
     "AttitudeDivergenceError",
     "AttitudeSim",
+    "NEVER_STEP",
     "Trajectory",
     "random_initial_state",
     "ATTITUDE_FIELDS",

@@ -394,22 +394,29 @@ def record(rec, k, qpos, qvel, out):
         rec[k, s, R_ERR_NORM] = out[s, O_ERR_NORM]
 
 
+#: The ``stop_from`` of a satellite whose settledness never stops a run.
+NEVER_STEP = np.iinfo(np.int64).max
+
+
 @_jit
-def stop_met(out, stop_mask, stop_mode):
-    """Whether the satellites in ``stop_mask`` are settled: ``stop_mode`` 1 = any, 2 = all (0: never)."""
+def stop_met(out, stop_from, stop_mode, k):
+    """Whether the satellites watched at instant ``k`` of the call (``k >= stop_from[s]``; those never
+    watched have ``stop_from[s] = NEVER_STEP``) are settled: ``stop_mode`` 1 = any of them, 2 = all
+    the satellites ever watched (0: never stop)."""
     if stop_mode == 0:
         return False
     count = 0
     n_settled = 0
     for s in range(out.shape[0]):
-        if stop_mask[s]:
-            count += 1
-            if out[s, O_SETTLED] > 0.5:
-                n_settled += 1
-    if count == 0:
+        if stop_from[s] == NEVER_STEP:
+            continue
+        count += 1
+        if k >= stop_from[s] and out[s, O_SETTLED] > 0.5:
+            n_settled += 1
+            if stop_mode == 1:
+                return True
+    if count == 0 or stop_mode == 1:
         return False
-    if stop_mode == 1:
-        return n_settled > 0
     return n_settled == count
 
 
@@ -437,13 +444,13 @@ def step_n(fn_addr, m_addr, d_addr, n):
 @_jit
 def advance_loop(
     fn_addr, m_addr, d_addr, n_sub, qpos, qvel, ctrl, t0, k_start, tc, theta0, eph, eph_h,
-    n_steps, modes, target_ecef, hold_sigma_RN, z, z_new, out, params, stop_mask, stop_mode, stop_from, rec,
+    n_steps, modes, target_ecef, hold_sigma_RN, z, z_new, out, params, stop_from, stop_mode, rec,
 ):  # fmt: skip
     """Up to ``n_steps`` control steps from step ``k_start``; returns ``(steps_run, status)``.
 
-    Each step: evaluate at ``t_k = t0 + k tc``; record; stop if ``k == n_steps`` or (from
-    ``k >= stop_from`` on) the stop condition holds at ``t_k``; else commit the integral and run
-    ``n_sub`` physics steps with ``ctrl`` held.
+    Each step: evaluate at ``t_k = t0 + k tc``; record; stop if ``k == n_steps`` or the stop
+    condition holds at ``t_k`` (:func:`stop_met`: satellite s is watched from ``k >= stop_from[s]``
+    on); else commit the integral and run ``n_sub`` physics steps with ``ctrl`` held.
     """
     steps = 0
     for k in range(n_steps + 1):
@@ -458,7 +465,7 @@ def advance_loop(
             record(rec, k, qpos, qvel, out)
         if k == n_steps:
             break
-        if k >= stop_from and stop_met(out, stop_mask, stop_mode):
+        if stop_met(out, stop_from, stop_mode, k):
             break
         for s in range(z.shape[0]):
             for i in range(3):

@@ -49,6 +49,9 @@ DIVERGED_BODY_RATE_RAD_S = 10.0
 #: Ground targets must lie within this distance of the spherical Earth's surface [m].
 TARGET_ALTITUDE_TOLERANCE_M = 50_000.0
 
+#: A satellite's ``stop_from`` in :meth:`AttitudeSim.advance_watching` when its settledness never stops the run.
+NEVER_STEP = K.NEVER_STEP
+
 #: MuJoCo state saved by a copy: all that ``mj_step`` reads (bit-for-bit continuation).
 _MJ_STATE = mujoco.mjtState.mjSTATE_INTEGRATION
 #: Attributes bound to one process's MjModel / MjData: rebuilt on unpickling, never pickled.
@@ -141,7 +144,7 @@ class AttitudeSim:
         self._z_new = np.zeros((n, 3))
         self._out = np.zeros((n, K.N_OUT))
         self._no_rec = np.zeros((0, n, K.N_REC))
-        self._no_stop = np.zeros(n, dtype=np.bool_)
+        self._no_stop = np.full(n, K.NEVER_STEP, dtype=np.int64)
         self._stack_ephemeris()
         self.reset(np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3)))
 
@@ -408,20 +411,21 @@ class AttitudeSim:
         """Advance one control period."""
         self.advance(1)
 
-    def advance(self, n_steps: int, stop_when_settled=None, stop_on: str = "any", stop_from_step: int = 0) -> int:
+    def advance(self, n_steps: int, stop_when_settled=None, stop_on: str = "any", stop_from_step=0) -> int:
         """Advance up to ``n_steps`` control periods; return how many ran.
 
         With ``stop_when_settled`` (a satellite selection: int, indices or bool mask) the run stops
         at the first control instant at which ``stop_on`` = ``"any"`` / ``"all"`` of those satellites
         are settled, testing from instant ``stop_from_step`` on (0: the start included; 1: from the
-        first step on); the state, errors and flags are then those of that instant. References
-        (modes, targets, holds) stay as set for the whole call.
+        first step on; an int array [S]: from its own instant for each satellite, "any" only); the
+        state, errors and flags are then those of that instant. References (modes, targets, holds)
+        stay as set for the whole call.
         """
-        n, mask, mode, first = self._advance_args(n_steps, stop_when_settled, stop_on, stop_from_step)
-        return self._run(n, mask, mode, first, self._no_rec)
+        n, stop_from, mode = self._advance_args(n_steps, stop_when_settled, stop_on, stop_from_step)
+        return self._run(n, stop_from, mode, self._no_rec)
 
     def advance_recorded(self, n_steps: int, stop_when_settled=None, stop_on: str = "any",
-                         stop_from_step: int = 0) -> Trajectory:
+                         stop_from_step=0) -> Trajectory:
         """As :meth:`advance`, returning the :class:`Trajectory` at every instant reached."""
         k_start = self._k
         rec = self._advance_rec(n_steps, stop_when_settled, stop_on, stop_from_step)
@@ -429,16 +433,16 @@ class AttitudeSim:
         return Trajectory.from_record(t, rec)
 
     def advance_error_norms(self, n_steps: int, stop_when_settled=None, stop_on: str = "any",
-                            stop_from_step: int = 0) -> np.ndarray:
+                            stop_from_step=0) -> np.ndarray:
         """As :meth:`advance`, returning only ``|sigma_BR|`` [steps + 1, S] at every instant reached
         (the column of :meth:`advance_recorded`'s trajectory that the event loop reads)."""
         return self._advance_rec(n_steps, stop_when_settled, stop_on, stop_from_step)[:, :, K.R_ERR_NORM]
 
     def _advance_rec(self, n_steps, stop_when_settled, stop_on, stop_from_step) -> np.ndarray:
         """:meth:`advance`, recording: the kernel's rows ``[steps + 1, S, N_REC]`` (``R_*`` columns)."""
-        n, mask, mode, first = self._advance_args(n_steps, stop_when_settled, stop_on, stop_from_step)
+        n, stop_from, mode = self._advance_args(n_steps, stop_when_settled, stop_on, stop_from_step)
         rec = np.zeros((n + 1, self.n_satellites, K.N_REC))
-        steps = self._run(n, mask, mode, first, rec)
+        steps = self._run(n, stop_from, mode, rec)
         return rec[: steps + 1]
 
     def advance_time(self, duration_s: float, stop_when_settled=None, stop_on: str = "any") -> int:
@@ -451,21 +455,45 @@ class AttitudeSim:
         return self.advance(int(n), stop_when_settled, stop_on)
 
     def _advance_args(self, n_steps, stop_when_settled, stop_on, stop_from_step):
+        """``(n_steps, stop_from [S] int64, stop mode)`` of the kernel: the instant of the call from
+        which each satellite's settledness stops it (:data:`NEVER_STEP`: never)."""
         if isinstance(n_steps, bool) or not isinstance(n_steps, (numbers.Integral, np.integer)) or n_steps < 0:
             raise ValueError(f"n_steps must be an int >= 0, got {n_steps!r}")
         if stop_on not in ("any", "all"):
             raise ValueError(f"stop_on must be 'any' or 'all', got {stop_on!r}")
-        if stop_from_step not in (0, 1) or isinstance(stop_from_step, bool):
-            raise ValueError(f"stop_from_step must be 0 (test the start instant too) or 1, got {stop_from_step!r}")
+        per_satellite = isinstance(stop_from_step, np.ndarray)
+        if per_satellite:
+            if (stop_from_step.shape != (self.n_satellites,) or not np.issubdtype(stop_from_step.dtype, np.integer)
+                    or (stop_from_step < 0).any()):  # fmt: skip
+                raise ValueError(f"stop_from_step as an array must hold {self.n_satellites} ints >= 0 (one per "
+                                 f"satellite), got {stop_from_step.dtype} {stop_from_step.shape}")
+            if stop_on != "any":
+                raise ValueError("per-satellite stop_from_step needs stop_on='any'")
+        elif stop_from_step not in (0, 1) or isinstance(stop_from_step, bool):
+            raise ValueError(f"stop_from_step must be 0 (test the start instant too), 1, or an int array [S] "
+                             f"(one instant per satellite), got {stop_from_step!r}")
         if stop_when_settled is None:
-            return int(n_steps), self._no_stop, 0, 0
+            return int(n_steps), self._no_stop, 0
         sel = stop_when_settled
         if isinstance(sel, np.ndarray) and sel.dtype == np.bool_ and sel.shape == (self.n_satellites,):
-            mask = np.ascontiguousarray(sel)  # a mask already (read only by the loop)
+            mask = sel
         else:
             mask = np.zeros(self.n_satellites, dtype=np.bool_)
             mask[self._select(sel)] = True
-        return int(n_steps), mask, (1 if stop_on == "any" else 2), int(stop_from_step)
+        stop_from = np.where(mask, stop_from_step, K.NEVER_STEP).astype(np.int64)
+        return int(n_steps), stop_from, (1 if stop_on == "any" else 2)
+
+    def advance_watching(self, n_steps: int, stop_from: np.ndarray, record: bool):
+        """The event loop's advance, its arguments unchecked: ``n_steps`` an int >= 0, ``stop_from
+        [S]`` int64 the instant of the call from which each satellite's settledness stops it ("any";
+        :data:`NEVER_STEP`: not watched), recording ``|sigma_BR|`` at every instant reached when
+        ``record``. Returns ``(steps, error norms [steps + 1, S] or None)``."""
+        mode = 1 if (stop_from != K.NEVER_STEP).any() else 0
+        if record:
+            buf = np.zeros((n_steps + 1, self.n_satellites, K.N_REC))
+            steps = self._run(n_steps, stop_from, mode, buf)
+            return steps, buf[: steps + 1, :, K.R_ERR_NORM]
+        return self._run(n_steps, stop_from, mode, self._no_rec), None
 
     def _check_horizon(self, n: int) -> None:
         if self._k + n <= self._k_last_ephemeris or not self._any_two_axis:
@@ -477,7 +505,7 @@ class AttitudeSim:
                 f"ephemeris ({self.ephemeris.duration_s} s) that nadir and target pointing need"
             )
 
-    def _run(self, n: int, stop_mask, stop_mode: int, stop_from: int, rec) -> int:
+    def _run(self, n: int, stop_from, stop_mode: int, rec) -> int:
         if self._failed is not None:
             raise RuntimeError(f"the simulation diverged earlier ({self._failed}); call reset() first")
         self._check_horizon(n)
@@ -487,10 +515,10 @@ class AttitudeSim:
                 self._mj_step_address, self._m_address, self._d_address, nsub, self._qpos, self._qvel, self._ctrl,
                 self._t0, self._k, self.config.control_period_s, self.theta0_rad, self._eph, self._eph_step_s,
                 n, self._modes, self._target_ecef, self._hold_sigma, self._z, self._z_new, self._out,
-                self._params, stop_mask, stop_mode, stop_from, rec,
+                self._params, stop_from, stop_mode, rec,
             )  # fmt: skip
         else:
-            steps, status = self._python_loop(n, nsub, stop_mask, stop_mode, stop_from, rec)
+            steps, status = self._python_loop(n, nsub, stop_from, stop_mode, rec)
         self._k += int(steps)
         self.data.time = self.t_s
         self._fresh = status == 0
@@ -504,7 +532,7 @@ class AttitudeSim:
             )
         return int(steps)
 
-    def _python_loop(self, n, nsub, stop_mask, stop_mode, stop_from, rec):
+    def _python_loop(self, n, nsub, stop_from, stop_mode, rec):
         """The stepping loop of :func:`_kernels.advance_loop` in Python around ``mujoco.mj_step``
         (back-end ``numba-pyloop``), the same compiled evaluation at each instant."""
         qpos, qvel, ctrl = self._qpos, self._qvel, self._ctrl
@@ -521,7 +549,7 @@ class AttitudeSim:
                 return steps, status
             if rec.shape[0] > 0:
                 K.record(rec, k, qpos, qvel, out)
-            if k == n or (k >= stop_from and K.stop_met(out, stop_mask, stop_mode)):
+            if k == n or K.stop_met(out, stop_from, stop_mode, k):
                 break
             z[:] = z_new
             mujoco.mj_step(self.model, self.data, nstep=nsub)
@@ -530,7 +558,7 @@ class AttitudeSim:
 
     def _refresh(self) -> None:
         if not self._fresh:
-            self._run(0, self._no_stop, 0, 0, self._no_rec)
+            self._run(0, self._no_stop, 0, self._no_rec)
 
     # ------------------------------------------------------------------ accessors (copies)
     @property

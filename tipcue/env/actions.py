@@ -10,8 +10,12 @@ Instants are control-period indices ``k`` (``t = k Tc``). A satellite runs one a
 * ``MASKED`` (a padded slot chosen): ends, unpaid, one period after it started;
 * ``IDLE``: between an action's end and the satellite's next decision.
 
-``k_events [S, 3]`` holds the instants at which each action changes phase or ends (the event loop
-never skips one of them); unused columns are :data:`NEVER`.
+``k_end [S]`` holds the instant at which each action ends at the latest (a scan's completion, a
+masked action's end, an image action's failure after its window; :data:`NEVER` when idle): the
+event loop never skips one of them. Its other changes (a window opening, a scan's active phase
+starting or ending) need no stop of the loop: the attitude advance watches a waiting satellite's
+settledness from its window's first instant on (:meth:`ActionTable.plan_advance`), and a scan's
+active instants are read from the advance's record.
 """
 
 from __future__ import annotations
@@ -67,51 +71,41 @@ class ActionTable:
         self.scan = scan
         self.kind = np.full(n, ActionKind.IDLE, dtype=np.int8)
         self.k_start = np.zeros(n, dtype=np.int64)
-        self.k_end = np.full(n, NEVER, dtype=np.int64)  # scan end / masked end
+        self.k_end = np.full(n, NEVER, dtype=np.int64)  # scan completion / masked end / image failure
         self.k_open = np.full(n, NEVER, dtype=np.int64)  # image: first valid instant
         self.k_last = np.full(n, -1, dtype=np.int64)  # image: last valid instant
         self.target = np.full(n, -1, dtype=np.intp)  # image: the target
-        self.k_events = np.full((n, 3), NEVER, dtype=np.int64)
         # Scan: the scanned instants of the running scan (boresight on nadir in the active phase),
         # increasing: [:n_scanned[s]] of each row (a scan has at most active_k of them).
         self._scanned_k = np.zeros((n, max(scan.active_k, 1)), dtype=np.int64)
         self.n_scanned = np.zeros(n, dtype=np.int64)
 
     # ------------------------------------------------------------------ starting and ending
-    def _start(self, s: int, k: int, kind: ActionKind) -> np.ndarray:
+    def _start(self, s: int, k: int, kind: ActionKind, k_end: int) -> None:
         self.kind[s] = kind
         self.k_start[s] = k
-        self.k_end[s] = NEVER
+        self.k_end[s] = k_end
         self.k_open[s] = NEVER
         self.k_last[s] = -1
         self.target[s] = -1
-        ev = self.k_events[s]
-        ev[:] = NEVER
-        return ev
 
     def start_scan(self, s: int, k: int) -> None:
-        ev = self._start(s, k, _SCAN)
+        self._start(s, k, _SCAN, k + self.scan.duration_k)
         self.n_scanned[s] = 0
-        p = self.scan
-        self.k_end[s] = k + p.duration_k
-        ev[0], ev[1], ev[2] = k + p.warmup_k, k + p.warmup_k + p.active_k, self.k_end[s]
 
     def start_masked(self, s: int, k: int) -> None:
-        ev = self._start(s, k, _MASKED)
-        self.k_end[s] = k + 1
-        ev[0] = k + 1
+        self._start(s, k, _MASKED, k + 1)
 
     def start_image(self, s: int, k: int, target: int, k_open: int, k_last: int) -> None:
-        ev = self._start(s, k, _IMAGE)
+        self._start(s, k, _IMAGE, k_last + 1)
         self.target[s] = target
         self.k_open[s] = k_open
         self.k_last[s] = k_last
-        ev[0], ev[1] = k_open, k_last + 1
 
     def end(self, sats) -> None:
         """The actions of ``sats`` (indices or a mask) are over: the satellites are idle."""
         self.kind[sats] = _IDLE
-        self.k_events[sats] = NEVER
+        self.k_end[sats] = NEVER
 
     # ------------------------------------------------------------------ who is where at instant k
     def imaging_window_open(self, k: int) -> np.ndarray:
@@ -141,10 +135,16 @@ class ActionTable:
     def masked_ending(self, k: int) -> np.ndarray:
         return (self.kind == _MASKED) & (self.k_end <= k)
 
-    def next_event_after(self, k: int) -> int:
-        """The first phase change or action end after ``k`` (:data:`NEVER` if none)."""
-        ev = self.k_events
+    def next_end_after(self, k: int) -> int:
+        """The first instant after ``k`` at which an action ends at the latest (:data:`NEVER` if none)."""
+        ev = self.k_end
         return int(np.where(ev > k, ev, NEVER).min())
+
+    def watch_from(self, k: int) -> np.ndarray:
+        """Per satellite, the first instant after ``k`` at which an image action may take its image
+        (its window's first instant, at least ``k + 1``), :data:`NEVER` for the others [S] int64."""
+        waiting = (self.kind == _IMAGE) & (self.k_open <= self.k_last)
+        return np.where(waiting, np.maximum(self.k_open, k + 1), NEVER)
 
     # ------------------------------------------------------------------ scanned instants
     def record_scanned(self, k_first: int, error_norm: np.ndarray, tolerance: float) -> None:
@@ -171,13 +171,14 @@ class ActionTable:
         return _instant_flags(self.kind, self.k_start, self.k_end, self.k_open, self.k_last, settled, k,
                               p.warmup_k, p.active_k, flags)
 
-    def plan_advance(self, k: int, k_cap: int, watch: np.ndarray, active: np.ndarray) -> int:
-        """Before advancing from instant ``k``: fill ``watch [S]`` (imaging windows open at ``k + 1``,
-        :meth:`imaging_window_open`) and ``active [S]`` (scans active at ``k + 1``,
-        :meth:`scan_active`) (bool); returns ``min(next_event_after(k), k_cap)``."""
+    def plan_advance(self, k: int, k_cap: int, stop_from: np.ndarray, never: int) -> tuple[int, bool]:
+        """Before advancing from instant ``k``: the next instant to stop at, ``min(next_end_after(k),
+        k_cap)``, and whether a scan is active at one of the instants up to it (the advance must
+        record them: :meth:`scan_active` at one of them); fills ``stop_from [S]`` (int64) with
+        :meth:`watch_from` relative to ``k`` (``never`` where it is :data:`NEVER`)."""
         p = self.scan
-        return _plan_advance(self.kind, self.k_start, self.k_open, self.k_last, self.k_events, k, k_cap,
-                             p.warmup_k, p.active_k, watch, active)
+        return _plan_advance(self.kind, self.k_start, self.k_end, self.k_open, self.k_last, k, k_cap, p.warmup_k,
+                             p.active_k, never, stop_from)  # fmt: skip
 
 
 @numba.njit(cache=True, nogil=True)
@@ -206,19 +207,19 @@ def _instant_flags(kind, k_start, k_end, k_open, k_last, settled, k, warmup_k, a
 
 
 @numba.njit(cache=True, nogil=True)
-def _plan_advance(kind, k_start, k_open, k_last, k_events, k, k_cap, warmup_k, active_k, watch, active):
-    k1 = k + 1
+def _plan_advance(kind, k_start, k_end, k_open, k_last, k, k_cap, warmup_k, active_k, never, stop_from):
     nxt = k_cap
     for s in range(kind.size):
-        for j in range(k_events.shape[1]):
-            e = k_events[s, j]
-            if e > k and e < nxt:
-                nxt = e
+        if k < k_end[s] < nxt:
+            nxt = k_end[s]
+    record = False
+    for s in range(kind.size):
         kd = kind[s]
-        watch[s] = kd == _IMAGE and k_open[s] <= k1 and k1 <= k_last[s]
-        a0 = k_start[s] + warmup_k
-        active[s] = kd == _SCAN and a0 <= k1 and k1 < a0 + active_k
-    return nxt
+        stop_from[s] = max(k_open[s], k + 1) - k if kd == _IMAGE and k_open[s] <= k_last[s] else never
+        if kd == _SCAN:
+            a0 = k_start[s] + warmup_k
+            record |= a0 <= nxt and k + 1 < a0 + active_k
+    return nxt, record
 
 
 @numba.njit(cache=True, nogil=True)

@@ -24,7 +24,7 @@ it last observed when it next observes (the list is only read then), minus those
 heard imaged. First-reveal times are the appearance times (no scanner: ``first_scanner`` is -1).
 
 Each satellite's current action is a row of the :class:`tipcue.env.actions.ActionTable` (kind,
-start, phase instants, image window and target). ``run()`` advances until at least one action ends
+start, latest end, image window and target). ``run()`` advances until at least one action ends
 (or the episode is over) and returns; only the satellites whose action ended must decide. Within
 one instant, :meth:`TipCueSimulation._process_instant` reads what every action does there from one
 compiled pass over the action table (:meth:`ActionTable.instant_flags`) and handles it in this
@@ -41,7 +41,7 @@ import math
 
 import numpy as np
 
-from ..attitude import AttitudeConfig, AttitudeSim, dcm_to_mrp, quat_to_dcm_NB, random_initial_state
+from ..attitude import NEVER_STEP, AttitudeConfig, AttitudeSim, dcm_to_mrp, quat_to_dcm_NB, random_initial_state
 from ..mission import Knowledge, RewardLedger, compute_access_windows, sample_targets
 from ..mission.geometry import ground_radius_to_central_angle_rad
 from ..mission.scanning import scanned_targets_unchecked
@@ -347,33 +347,29 @@ class TipCueSimulation:
     def run(self) -> np.ndarray:
         """Advance until at least one action ends (or the episode ends); returns rewards [S].
 
-        Between two scheduled instants the attitude is stepped in one call, stopping early at the
-        first instant at which a satellite waiting in its image window is settled; the scan
-        instants in between are read from that call's record. Each instant reached is processed by
-        :meth:`_process_instant`.
+        Between two scheduled instants (an action's latest end, a broadcast, a frame) the attitude
+        is stepped in one call, stopping early at the first instant at which a satellite waiting
+        in its image window is settled (each watched from its window's first instant on); the
+        scanned instants in between are read from that call's record. Each instant reached is
+        processed by :meth:`_process_instant`.
         """
         if self.truncated:
             raise RuntimeError("the episode is over: call reset()")
         if self.deciding.any():
             raise RuntimeError(f"satellites {np.flatnonzero(self.deciding).tolist()} must be given an action first")
         rewards = np.zeros(self.n_satellites)
-        n_sat = self.n_satellites
-        watch = np.zeros(n_sat, dtype=bool)
-        active = np.zeros(n_sat, dtype=bool)
-        flags = np.zeros(n_sat, dtype=np.uint8)
+        stop_from = np.empty(self.n_satellites, dtype=np.int64)
+        flags = np.zeros(self.n_satellites, dtype=np.uint8)
         while True:
-            # Imaging windows open and scans active at k + 1, and the next scheduled instant.
-            n = self.actions.plan_advance(self.k, self._next_clock_event(), watch, active) - self.k
-            stop = watch if watch.any() else None
-            # The stop test starts at k + 1: at the current (processed) instant a satellite that just
-            # started an image action may already be settled on its target, but it can only image
-            # from the next one on.
-            if n > 1 and active.any():
-                error_norm = self.attitude.advance_error_norms(n, stop_when_settled=stop, stop_from_step=1)
-                steps = error_norm.shape[0] - 1
+            # The next instant an action ends at the latest (or a clock event), each waiting
+            # satellite's first instant in its window, whether a scan is active meanwhile.
+            k_next, record = self.actions.plan_advance(self.k, self._next_clock_event(), stop_from, NEVER_STEP)
+            # The stop test starts at k + 1 at the earliest: at the current (processed) instant a
+            # satellite that just started an image action may already be settled on its target, but
+            # it can only image from the next one on.
+            steps, error_norm = self.attitude.advance_watching(k_next - self.k, stop_from, record)
+            if record and steps > 1:
                 self.actions.record_scanned(self.k + 1, error_norm[1:steps], self._scan_tol_mrp)
-            else:
-                steps = self.attitude.advance(n, stop_when_settled=stop, stop_from_step=1)
             self.k += steps
             stop = self._process_instant(rewards, flags)
             if self.frame_period_k and self.k % self.frame_period_k == 0:
