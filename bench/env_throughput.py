@@ -6,11 +6,12 @@ attitude state), simulated seconds per wall second, decisions per wall second, e
 (reset included) and peak RSS. Beside it, the MuJoCo floor: the same S buses with their three
 wheels stepped by ``mujoco.mj_step`` alone (RK4 at 1 s, no controller) for the episode's simulated
 time, in the same process, and ``env_x_floor``: the episode's wall time (reset included) less the
-policy's own time, over the floor. ``--policy greedy`` is the decision-heavy case (7,000-9,000
+policy's own time, over the floor (the faster of two floor runs, before and after the episode),
+and ``env_x_floor_cpu`` the same in CPU seconds. ``--policy greedy`` is the decision-heavy case (7,000-9,000
 decisions in a 15-orbit Ring-6 episode); ``random`` decides rarely. ``--soak N`` instead runs N
 consecutive episodes (``--soak-orbits`` each) in one process and reports the RSS growth.
 
-    python bench/env_throughput.py [--sats 1 6 36] [--repeats 3] [--policy random|greedy]
+    python bench/env_throughput.py [--sats 1 6 36] [--repeats 3] [--policy random|greedy] [--seed 0]
     python bench/env_throughput.py --soak 50 --soak-orbits 1
 """
 
@@ -32,8 +33,8 @@ def rss_mb() -> float:
     return float("nan")
 
 
-def mujoco_floor_s(n_sat: int, n_steps: int) -> float:
-    """Wall seconds of ``n_steps`` RK4 steps of 1 s of the S-satellite model alone (no controller)."""
+def mujoco_floor_s(n_sat: int, n_steps: int) -> tuple[float, float]:
+    """Wall and CPU seconds of ``n_steps`` RK4 steps of 1 s of the S-satellite model alone (no controller)."""
     import mujoco
     import numpy as np
 
@@ -44,9 +45,9 @@ def mujoco_floor_s(n_sat: int, n_steps: int) -> float:
     rng = np.random.default_rng(0)
     data.qvel[:] = rng.uniform(-1e-3, 1e-3, data.qvel.shape)
     mujoco.mj_step(model, data, nstep=10)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     mujoco.mj_step(model, data, nstep=n_steps)
-    return time.perf_counter() - t0
+    return time.perf_counter() - t0, time.process_time() - c0
 
 
 def one_case(n_sat: int, policy_name: str, orbits: float, rate: float, seed: int) -> dict:
@@ -59,11 +60,13 @@ def one_case(n_sat: int, policy_name: str, orbits: float, rate: float, seed: int
     config = EnvConfig(n_satellites=n_sat, target_rate_per_hour=rate, episode_orbits=orbits)
     env = TipCueParallelEnv(config)
     construct_s = time.perf_counter() - t0
+    # The floor before and after the episode (a shared host's speed drifts): the faster of the two.
+    floor_before = mujoco_floor_s(n_sat, env.sim.k_final)
     cpu0 = time.process_time()
     policy = TimedPolicy(make_policy(policy_name, seed=seed), config.n_obs_targets + 1)  # its own time is not the env's
     m = run_episode(env, policy, seed=seed)
     cpu = time.process_time() - cpu0
-    floor = mujoco_floor_s(n_sat, env.sim.k_final)
+    floor, floor_cpu = min(floor_before, mujoco_floor_s(n_sat, env.sim.k_final))
     return {
         "case": f"ring-{n_sat}",
         "policy": policy_name,
@@ -80,6 +83,8 @@ def one_case(n_sat: int, policy_name: str, orbits: float, rate: float, seed: int
         "policy_s": round(policy.wall_s, 3),
         "mujoco_floor_s": round(floor, 3),
         "env_x_floor": round((m["wall_s"] - policy.wall_s) / floor, 2),
+        # CPU time (less sensitive to a shared host's other work; the policy's wall time is its CPU)
+        "env_x_floor_cpu": round((cpu - policy.wall_s) / floor_cpu, 2),
         "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0, 1),
     }
 
@@ -108,6 +113,8 @@ def main() -> None:
     parser.add_argument("--policy", default="random")
     parser.add_argument("--orbits", type=float, default=15.0)
     parser.add_argument("--rate", type=float, default=1000.0)
+    parser.add_argument("--seed", type=int, default=None,
+                        help="every repeat plays this episode seed (default: repeat i plays seed i)")
     parser.add_argument("--soak", type=int, default=0, help="episodes of the soak test (0: no soak)")
     parser.add_argument("--soak-orbits", type=float, default=1.0)
     parser.add_argument("--soak-sats", type=int, default=6)
@@ -123,14 +130,16 @@ def main() -> None:
         runs = []
         for rep in range(args.repeats):
             out = subprocess.run(
-                [sys.executable, __file__, "--child", str(n_sat), str(rep), "--policy", args.policy,
+                [sys.executable, __file__, "--child", str(n_sat), str(rep if args.seed is None else args.seed),
+                 "--policy", args.policy,
                  "--orbits", str(args.orbits), "--rate", str(args.rate)],
                 check=True, capture_output=True, text=True, env=dict(os.environ),
             )
             runs.append(json.loads(out.stdout.strip().splitlines()[-1]))
         summary = dict(runs[0])
         for key in ("construct_s", "reset_s", "episode_wall_s", "episode_cpu_s", "sim_s_per_wall_s",
-                    "decisions_per_wall_s", "policy_s", "mujoco_floor_s", "env_x_floor", "peak_rss_mb"):
+                    "decisions_per_wall_s", "policy_s", "mujoco_floor_s", "env_x_floor", "env_x_floor_cpu",
+                    "peak_rss_mb"):
             summary[key] = round(statistics.median(r[key] for r in runs), 3)
         summary["repeats"] = args.repeats
         summary["decisions"] = [r["decisions"] for r in runs]
