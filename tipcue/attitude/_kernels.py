@@ -112,6 +112,19 @@ def dcm_NB_of_quats(q, out):
 
 
 @_jit
+def body_frames(qpos, qvel, sats, dcm_out, omega_out):
+    """[NB] (:func:`unit_quat_dcm_NB` of the quaternion) and body rate of satellites ``sats`` from
+    MuJoCo's ``qpos`` (7 per satellite: position, then q_BN) and ``qvel`` (6: omega_BN_B first)."""
+    for i in range(sats.size):
+        s = sats[i]
+        r = unit_quat_dcm_NB(qpos[7 * s], qpos[7 * s + 1], qpos[7 * s + 2], qpos[7 * s + 3])
+        for a in range(3):
+            omega_out[i, a] = qvel[6 * s + a]
+            for b in range(3):
+                dcm_out[i, a, b] = r[4 + 3 * a + b]
+
+
+@_jit
 def _reference_sat(eph, eph_h, kg, w, c, sn, s, mode, target_ecef, rv, ref):
     """Nadir or target reference of satellite ``s`` into ``ref[0:9]`` (ECI direction, its angular
     velocity and that rate's derivative; see :mod:`tipcue.attitude.pointing`), given the Hermite

@@ -575,6 +575,14 @@ class AttitudeSim:
         """Quaternions ``q_BN`` [S, 4] (scalar first), as MuJoCo holds them."""
         return self._qpos.reshape(self.n_satellites, 7)[:, :4].copy()
 
+    def body_frames(self, satellites: np.ndarray):
+        """``(dcm_NB [M, 3, 3], omega_BN_B [M, 3])`` of satellites ``satellites [M]`` (intp indices):
+        :func:`quat_to_dcm_NB` of their quaternions and their body rates, in one compiled call."""
+        dcm = np.empty((satellites.size, 3, 3))
+        omega = np.empty((satellites.size, 3))
+        K.body_frames(self._qpos, self._qvel, satellites, dcm, omega)
+        return dcm, omega
+
     @property
     def sigma_BN(self) -> np.ndarray:
         """Attitude MRPs [S, 3] (short set)."""

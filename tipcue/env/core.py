@@ -41,7 +41,7 @@ import math
 
 import numpy as np
 
-from ..attitude import NEVER_STEP, AttitudeConfig, AttitudeSim, dcm_to_mrp, quat_to_dcm_NB, random_initial_state
+from ..attitude import NEVER_STEP, AttitudeConfig, AttitudeSim, dcm_to_mrp, random_initial_state
 from ..mission import Knowledge, RewardLedger, compute_access_windows, sample_targets
 from ..mission.geometry import ground_radius_to_central_angle_rad
 from ..mission.scanning import scanned_targets_unchecked
@@ -239,10 +239,10 @@ class TipCueSimulation:
         w = self.windows
         r, v = self.ephemeris.at(t)
         theta = self.theta0_rad + OMEGA_EARTH_RAD_S * t
+        dcm_NB, omega_BN_B = self.attitude.body_frames(sats)
         obs = build_observations(
-            self.layout, t, theta, r[sats], v[sats], quat_to_dcm_NB(self.attitude.quat_BN[sats]),
-            self.attitude.omega_BN_B[sats], rows, w.target, w.t_open_s, w.t_close_s, self.targets.r_ecef_m,
-            self.targets.priority,
+            self.layout, t, theta, r[sats], v[sats], dcm_NB, omega_BN_B, rows, w.target, w.t_open_s, w.t_close_s,
+            self.targets.r_ecef_m, self.targets.priority,
         )  # fmt: skip
         if self.layout.plus:
             # Each slot's target (padded slots: any valid index, masked out below).

@@ -245,11 +245,11 @@ def build_observations(
     target's Earth-fixed position and priority ``target_ecef_m [T, 3]``, ``priority [T]`` (the
     kernel gathers them itself). The plus block, if any, is left zero for the caller.
     """
-    out = np.zeros((r_eci_m.shape[0], layout.size))
+    out = np.zeros((r_eci_m.shape[0], layout.size), dtype=np.float32)  # the kernel rounds each value once
     f64 = np.ascontiguousarray
     _observation_kernel(
         out, float(t_s), float(theta_rad), f64(r_eci_m, float), f64(v_eci_m_s, float), f64(dcm_NB, float),
         f64(omega_BN_B, float), f64(rows, np.intp), window_target, window_t_open_s, window_t_close_s, target_ecef_m,
         priority,
     )  # fmt: skip
-    return out.astype(np.float32)
+    return out

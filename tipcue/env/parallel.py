@@ -151,8 +151,13 @@ class TipCueParallelEnv(ParallelEnv):
                 f"got {acts.dtype} {acts.shape}"
             )
         n_act = self._action_space.n
-        chosen = {s: _check_action(self.possible_agents[s], acts[s], n_act) for s in np.flatnonzero(sim.deciding).tolist()}
-        rewards = self._advance(chosen)
+        deciding = np.flatnonzero(sim.deciding)
+        chosen = acts[deciding]
+        bad = (chosen < 0) | (chosen >= n_act)
+        if bad.any():
+            s = int(deciding[np.argmax(bad)])
+            _check_action(self.possible_agents[s], acts[s], n_act)  # raises, saying what is allowed
+        rewards = self._advance(dict(zip(deciding.tolist(), chosen.tolist())))
         return self._array_step(rewards)
 
     def reset_arrays(self, seed=None) -> "ArrayStep":

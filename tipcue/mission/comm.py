@@ -131,9 +131,14 @@ class Knowledge:
             if self.imaged[sat, targets]:
                 return np.zeros(0, dtype=np.intp)
             self.known[sat, targets] = self.imaged[sat, targets] = True
-            new = np.array([targets], dtype=np.intp)
-            self._queue("imaged", sat, new)
-            return new
+            sender, target = self._pending["imaged"]
+            n = self._n_pending["imaged"]
+            if n < sender.size:  # room for one more: no array round trip
+                sender[n], target[n] = sat, targets
+                self._n_pending["imaged"] = n + 1
+            else:
+                self._queue("imaged", sat, np.array([targets], dtype=np.intp))
+            return np.array([targets], dtype=np.intp)
         targets = np.asarray(targets, dtype=np.intp)
         if targets.size > 1:
             targets = np.unique(targets)

@@ -71,7 +71,8 @@ class UpcomingTargets:
         """Targets (an int or an array) that left K_sat \\ I_sat (imaged, by ``sat`` or as it heard)."""
         if isinstance(targets, (int, np.integer)):  # one image (the event loop's call)
             if self._row_of[sat, targets] >= 0:
-                _remove(*self._kernel_args(), int(sat), np.full(1, targets, dtype=np.intp))
+                _remove_one(self._rows, self._n, self._row_of, self._next_close_s, self.windows.t_close_s, int(sat),
+                            int(targets))  # fmt: skip
             return
         targets = np.asarray(targets, dtype=np.intp)
         if targets.size:
@@ -153,19 +154,22 @@ def _add(rows, n, row_of, next_close, win_target, win_close, pair_key, pair_clos
 @numba.njit(cache=True, nogil=True)
 def _remove(rows, n, row_of, next_close, win_target, win_close, pair_key, pair_close, pair_order, n_targets, s,
             targets):  # fmt: skip
-    least_gone = False  # a removed row held the least close time: look it up again
-    m = n[s]
     for q in range(targets.size):
-        row = row_of[s, targets[q]]
-        if row < 0:
-            continue
-        row_of[s, targets[q]] = -1
-        i = np.searchsorted(rows[s, :m], row)
-        rows[s, i : m - 1] = rows[s, i + 1 : m].copy()
-        m -= 1
-        least_gone |= win_close[row] == next_close[s]
-    n[s] = m
-    if least_gone:
+        if row_of[s, targets[q]] >= 0:
+            _remove_one(rows, n, row_of, next_close, win_close, s, targets[q])
+
+
+@numba.njit(cache=True, nogil=True)
+def _remove_one(rows, n, row_of, next_close, win_close, s, target):
+    """Held target ``target`` leaves s's list: its row is found by binary search (the list is
+    sorted) and the least close time is looked up again only if that row held it."""
+    row = row_of[s, target]
+    row_of[s, target] = -1
+    m = n[s]
+    i = np.searchsorted(rows[s, :m], row)
+    rows[s, i : m - 1] = rows[s, i + 1 : m].copy()
+    n[s] = m - 1
+    if win_close[row] == next_close[s]:
         next_close[s] = _least_close(rows, n, win_close, s)
 
 

@@ -243,6 +243,14 @@ class Ephemeris:
         A scalar time gives arrays [S, 3]; a 1-D array of T times gives [S, T, 3] (the layout of
         :func:`propagate`); use :meth:`at_time_major` for [T, S, 3].
         """
+        if isinstance(t_s, (float, int)) and not isinstance(t_s, bool):  # one time (the per-step call)
+            t = float(t_s)
+            if not 0.0 <= t <= self.duration_s:  # also False for NaN
+                raise ValueError(f"ephemeris times must lie in [0, {self.duration_s}] s")
+            r = np.empty((1, self.n_satellites, 3))
+            v = np.empty_like(r)
+            _compiled.states_at_times(self.grid, self.step_s, np.full(1, t), r, v)
+            return r[0], v[0]
         if np.ndim(t_s) == 0:
             r, v = self.at_time_major(np.array([float(t_s)]))
             return r[0], v[0]
