@@ -428,21 +428,14 @@ class AttitudeSim:
                          stop_from_step=0) -> Trajectory:
         """As :meth:`advance`, returning the :class:`Trajectory` at every instant reached."""
         k_start = self._k
-        rec = self._advance_rec(n_steps, stop_when_settled, stop_on, stop_from_step)
+        rec = self._run_recorded(*self._advance_args(n_steps, stop_when_settled, stop_on, stop_from_step))
         t = self._t0 + (k_start + np.arange(rec.shape[0])) * self.config.control_period_s
         return Trajectory.from_record(t, rec)
 
-    def advance_error_norms(self, n_steps: int, stop_when_settled=None, stop_on: str = "any",
-                            stop_from_step=0) -> np.ndarray:
-        """As :meth:`advance`, returning only ``|sigma_BR|`` [steps + 1, S] at every instant reached
-        (the column of :meth:`advance_recorded`'s trajectory that the event loop reads)."""
-        return self._advance_rec(n_steps, stop_when_settled, stop_on, stop_from_step)[:, :, K.R_ERR_NORM]
-
-    def _advance_rec(self, n_steps, stop_when_settled, stop_on, stop_from_step) -> np.ndarray:
-        """:meth:`advance`, recording: the kernel's rows ``[steps + 1, S, N_REC]`` (``R_*`` columns)."""
-        n, stop_from, mode = self._advance_args(n_steps, stop_when_settled, stop_on, stop_from_step)
+    def _run_recorded(self, n: int, stop_from, stop_mode: int) -> np.ndarray:
+        """:meth:`_run`, recording: the kernel's rows ``[steps + 1, S, N_REC]`` (``R_*`` columns)."""
         rec = np.zeros((n + 1, self.n_satellites, K.N_REC))
-        steps = self._run(n, stop_from, mode, rec)
+        steps = self._run(n, stop_from, stop_mode, rec)
         return rec[: steps + 1]
 
     def advance_time(self, duration_s: float, stop_when_settled=None, stop_on: str = "any") -> int:
@@ -490,9 +483,8 @@ class AttitudeSim:
         ``record``. Returns ``(steps, error norms [steps + 1, S] or None)``."""
         mode = 1 if (stop_from != K.NEVER_STEP).any() else 0
         if record:
-            buf = np.zeros((n_steps + 1, self.n_satellites, K.N_REC))
-            steps = self._run(n_steps, stop_from, mode, buf)
-            return steps, buf[: steps + 1, :, K.R_ERR_NORM]
+            rec = self._run_recorded(n_steps, stop_from, mode)
+            return rec.shape[0] - 1, rec[:, :, K.R_ERR_NORM]
         return self._run(n_steps, stop_from, mode, self._no_rec), None
 
     def _check_horizon(self, n: int) -> None:
