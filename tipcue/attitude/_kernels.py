@@ -114,7 +114,8 @@ def dcm_NB_of_quats(q, out):
 @_jit
 def body_frames(qpos, qvel, sats, dcm_out, omega_out):
     """[NB] (:func:`unit_quat_dcm_NB` of the quaternion) and body rate of satellites ``sats`` from
-    MuJoCo's ``qpos`` (7 per satellite: position, then q_BN) and ``qvel`` (6: omega_BN_B first)."""
+    MuJoCo's ``qpos`` (7 per satellite: q_BN first, then the wheel angles) and ``qvel`` (6:
+    omega_BN_B first)."""
     for i in range(sats.size):
         s = sats[i]
         r = unit_quat_dcm_NB(qpos[7 * s], qpos[7 * s + 1], qpos[7 * s + 2], qpos[7 * s + 3])

@@ -60,7 +60,9 @@ def play_episode(env, policy: Policy, seed: int | None = None, *, stop_at_t_s: f
                  on_step: Callable[[dict], None] | None = None) -> EpisodePlay:
     """Reset ``env`` with ``seed`` and play ``policy`` until the episode ends (or, with ``stop_at_t_s``,
     until the simulation time reaches it); ``on_step(infos)`` after every step."""
-    if on_step is None and _has_array_step(env):
+    from .parallel import has_array_step
+
+    if on_step is None and has_array_step(env):
         return _play_arrays(env, policy, seed, stop_at_t_s)
     t0 = time.perf_counter()
     obs, infos = env.reset(seed=seed)
@@ -89,14 +91,6 @@ def play_episode(env, policy: Policy, seed: int | None = None, *, stop_at_t_s: f
     return EpisodePlay(steps=steps, decisions=decisions, reward=reward, t_s=t_s, n_agents=len(agents),
                        terminated=terminated, finished=finished, reset_wall_s=reset_wall_s,
                        wall_s=time.perf_counter() - t0)
-
-
-def _has_array_step(env) -> bool:
-    """tipcue's own env (not a subclass that redefines ``step``): :func:`play_episode` can drive it
-    through ``step_arrays``, the same steps without the per-agent dicts."""
-    from .parallel import TipCueParallelEnv
-
-    return isinstance(env, TipCueParallelEnv) and type(env).step is TipCueParallelEnv.step
 
 
 def _play_arrays(env, policy: Policy, seed, stop_at_t_s) -> EpisodePlay:

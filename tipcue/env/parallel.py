@@ -260,6 +260,13 @@ class TipCueParallelEnv(ParallelEnv):
         return self.sim.log
 
 
+def has_array_step(env) -> bool:
+    """``env`` is tipcue's own env (not a subclass that redefines ``step``): ``step_arrays`` plays
+    the same steps as ``step``, without the per-agent dicts (the fast path of
+    :func:`tipcue.env.loop.play_episode` and tipcue's TorchRL adapter)."""
+    return isinstance(env, TipCueParallelEnv) and type(env).step is TipCueParallelEnv.step
+
+
 @dataclasses.dataclass(frozen=True)
 class ArrayStep:
     """One step of :meth:`TipCueParallelEnv.step_arrays` (rows in agent order): the same values as

@@ -98,9 +98,11 @@ class Knowledge:
                 state["_n_pending"][kind] = sender.size
         self.__dict__.update(state)
 
-    def _queue(self, kind: str, sat: int, targets: np.ndarray) -> None:
+    def _queue(self, kind: str, sat: int, targets) -> None:
+        """Append news entries (sender ``sat``) for ``targets``: an int (one image) or an array."""
         sender, target = self._pending[kind]
-        n, k = self._n_pending[kind], targets.size
+        n = self._n_pending[kind]
+        k = 1 if isinstance(targets, (int, np.integer)) else targets.size
         if n + k > sender.size:
             size = max(2 * sender.size, n + k)
             sender, target = (np.resize(a, size) for a in (sender, target))
@@ -131,13 +133,7 @@ class Knowledge:
             if self.imaged[sat, targets]:
                 return np.zeros(0, dtype=np.intp)
             self.known[sat, targets] = self.imaged[sat, targets] = True
-            sender, target = self._pending["imaged"]
-            n = self._n_pending["imaged"]
-            if n < sender.size:  # room for one more: no array round trip
-                sender[n], target[n] = sat, targets
-                self._n_pending["imaged"] = n + 1
-            else:
-                self._queue("imaged", sat, np.array([targets], dtype=np.intp))
+            self._queue("imaged", sat, targets)
             return np.array([targets], dtype=np.intp)
         targets = np.asarray(targets, dtype=np.intp)
         if targets.size > 1:

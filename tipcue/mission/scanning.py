@@ -101,19 +101,17 @@ def scanned_targets_unchecked(u_ecef, appear_time_s, r_sat_ecef_m, t_s, central_
 def _scan_pairs(u, appear, p, t, chord_in, chord_out):
     """Over the pairs (j, k) with ``appear[j] <= t[k]``: the targets ``j`` (ascending) with a pair
     ``|u_j - p_k| <= chord_in``, and the other pairs with ``|u_j - p_k| <= chord_out`` (to be
-    decided exactly). One pass
-    over the targets tests them against the cap around the middle instant's point that holds
+    decided exactly). One pass over the targets tests them against the cap around the middle instant's point that holds
     every instant's circle (the triangle inequality of chords: radius ``chord_out + max_k |p_mid -
     p_k|``), then the few inside against each instant: a scan's instants are a short arc of the
     ground track, so the cap holds a small fraction of the targets (the KD-tree this replaces cost
     more to query than this pass over all of them)."""
     n_k = p.shape[0]
-    c = p[n_k // 2]
+    mid = n_k // 2
     spread = 0.0
     t_max = t[0]
     for k in range(n_k):
-        d2 = (p[k, 0] - c[0]) ** 2 + (p[k, 1] - c[1]) ** 2 + (p[k, 2] - c[2]) ** 2
-        spread = max(spread, math.sqrt(d2))
+        spread = max(spread, math.sqrt(_chord2(p, k, p, mid)))
         t_max = max(t_max, t[k])
     cap = (chord_out + spread) * (1.0 + 1e-9)
     cap2, in2, out2 = cap * cap, chord_in * chord_in, chord_out * chord_out
@@ -125,14 +123,13 @@ def _scan_pairs(u, appear, p, t, chord_in, chord_out):
     for j in range(u.shape[0]):
         if appear[j] > t_max:
             continue
-        d2 = (u[j, 0] - c[0]) ** 2 + (u[j, 1] - c[1]) ** 2 + (u[j, 2] - c[2]) ** 2
-        if d2 > cap2:
+        if _chord2(u, j, p, mid) > cap2:
             continue
         first_maybe = n_maybe
         for k in range(n_k):
             if appear[j] > t[k]:  # not there yet at k: the pair cannot count
                 continue
-            d2 = (u[j, 0] - p[k, 0]) ** 2 + (u[j, 1] - p[k, 1]) ** 2 + (u[j, 2] - p[k, 2]) ** 2
+            d2 = _chord2(u, j, p, k)
             if d2 <= in2:
                 sure[n_sure] = j
                 n_sure += 1
@@ -150,4 +147,5 @@ def _scan_pairs(u, appear, p, t, chord_in, chord_out):
 
 @numba.njit(cache=True, nogil=True, inline="always")
 def _chord2(u, j, p, k):
+    """Squared chord between unit vectors ``u[j]`` and ``p[k]``."""
     return (u[j, 0] - p[k, 0]) ** 2 + (u[j, 1] - p[k, 1]) ** 2 + (u[j, 2] - p[k, 2]) ** 2

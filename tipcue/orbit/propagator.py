@@ -233,8 +233,10 @@ class Ephemeris:
         grid.flags.writeable = False
         return grid
 
-    def _check_in_range(self, t: np.ndarray) -> None:
-        if t.size and not (0.0 <= t.min() and t.max() <= self.duration_s):  # also False for NaN
+    def _check_in_range(self, t: np.ndarray | float) -> None:
+        """Times (an array, or one float) in [0, duration_s]."""
+        t_min, t_max = (t, t) if isinstance(t, float) else (t.min(), t.max()) if t.size else (0.0, 0.0)
+        if not (0.0 <= t_min and t_max <= self.duration_s):  # also False for NaN
             raise ValueError(f"ephemeris times must lie in [0, {self.duration_s}] s")
 
     def at(self, t_s):
@@ -245,8 +247,7 @@ class Ephemeris:
         """
         if isinstance(t_s, (float, int)) and not isinstance(t_s, bool):  # one time (the per-step call)
             t = float(t_s)
-            if not 0.0 <= t <= self.duration_s:  # also False for NaN
-                raise ValueError(f"ephemeris times must lie in [0, {self.duration_s}] s")
+            self._check_in_range(t)
             r = np.empty((1, self.n_satellites, 3))
             v = np.empty_like(r)
             _compiled.states_at_times(self.grid, self.step_s, np.full(1, t), r, v)

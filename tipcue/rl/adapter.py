@@ -143,9 +143,9 @@ class AsyncMultiAgentEnv(EnvBase):
         self._resume_state: bytes | None = None
         # tipcue's own env (not a subclass that redefines step): its array-level step, the same
         # values without the per-agent dicts (the PettingZoo path serves every other env).
-        from tipcue.env.parallel import TipCueParallelEnv
+        from tipcue.env.parallel import has_array_step
 
-        self._arrays = isinstance(env, TipCueParallelEnv) and type(env).step is TipCueParallelEnv.step
+        self._arrays = has_array_step(env)
 
     @property
     def base_env(self) -> Any:
