@@ -511,7 +511,32 @@ class AttitudeSim:
             )  # fmt: skip
         else:
             steps, status = self._python_loop(n, nsub, stop_from, stop_mode, rec)
-        self._k += int(steps)
+        self.advanced(int(steps), int(status))
+        return int(steps)
+
+    def compiled_loop_arguments(self, n_steps: int) -> tuple:
+        """For a compiled caller of :func:`tipcue.attitude._kernels.advance_loop` (the env's event
+        loop, back-end ``"numba"`` only), about to advance at most ``n_steps``: the tuple ``(fn_addr,
+        m_addr, d_addr, n_sub, qpos, qvel, ctrl, t0, k, tc, theta0, eph, eph_h, modes, target_ecef,
+        hold_sigma_RN, z, z_new, out, params)`` of the loop's state (its arguments less ``n_steps``,
+        ``stop_from``, ``stop_mode`` and ``rec``; valid until the next reset or copy). The caller
+        then reports what ran with :meth:`advanced`."""
+        if self.backend != "numba":
+            raise RuntimeError(f"compiled callers need the 'numba' back-end (this simulation runs {self.backend!r})")
+        if self._failed is not None:
+            raise RuntimeError(f"the simulation diverged earlier ({self._failed}); call reset() first")
+        self._check_horizon(n_steps)
+        return (
+            self._mj_step_address, self._m_address, self._d_address, self.config.physics_steps_per_control,
+            self._qpos, self._qvel, self._ctrl, self._t0, self._k, self.config.control_period_s, self.theta0_rad,
+            self._eph, self._eph_step_s, self._modes, self._target_ecef, self._hold_sigma, self._z, self._z_new,
+            self._out, self._params,
+        )  # fmt: skip
+
+    def advanced(self, steps: int, status: int) -> None:
+        """``steps`` control steps ran (the kernel's ``(steps, status)``): the clock moves on; a non-zero
+        status (satellite ``status - 1`` diverged) raises :class:`AttitudeDivergenceError`."""
+        self._k += steps
         self.data.time = self.t_s
         self._fresh = status == 0
         if status != 0:
@@ -522,7 +547,6 @@ class AttitudeSim:
                 f"{DIVERGED_BODY_RATE_RAD_S} rad/s (omega_BN_B = {self._qvel[6 * s : 6 * s + 3].tolist()}); "
                 "MuJoCo's auto-reset is disabled, so the run stops here; call reset()"
             )
-        return int(steps)
 
     def _python_loop(self, n, nsub, stop_from, stop_mode, rec):
         """The stepping loop of :func:`_kernels.advance_loop` in Python around ``mujoco.mj_step``

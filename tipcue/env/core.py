@@ -58,6 +58,7 @@ from .actions import (
     ActionTable,
     ScanPhases,
 )
+from . import _instants
 from .config import EnvConfig, control_steps
 from .events import FAILED_ALREADY_IMAGED, FAILED_MASKED, FAILED_WINDOW_CLOSED, EventLog
 from .observation import PLUS_EPISODE_SCALE_S, PLUS_TIME_CAP_S, TIME_SCALE_S, ObsLayout, build_observations
@@ -358,6 +359,80 @@ class TipCueSimulation:
         if self.deciding.any():
             raise RuntimeError(f"satellites {np.flatnonzero(self.deciding).tolist()} must be given an action first")
         rewards = np.zeros(self.n_satellites)
+        if self.attitude.backend == "numba":
+            self._run_compiled(rewards)
+        else:
+            self._run_python(rewards)
+        return rewards
+
+    def _run_compiled(self, rewards: np.ndarray) -> None:
+        """:meth:`run` through the compiled loop (:func:`tipcue.env._instants.run_to_event`): the
+        advances and the instants' images, closed windows and masked ends there; the rest of an
+        event's instant (scan completions, broadcasts, frames, the end) here, in
+        :meth:`_process_instant`'s order."""
+        n = self.n_satellites
+        acts, kn, up, ledger, log = self.actions, self.knowledge, self.upcoming, self.ledger, self.log
+        images, failures = log.rows["images"], log.rows["failures"]
+        stop_from = np.empty(n, dtype=np.int64)
+        flags = np.zeros(n, dtype=np.uint8)
+        counts = np.zeros(4, dtype=np.int64)
+        total_reward = np.zeros(1)
+        p = self.scan_phases
+        while True:
+            # Fetched at every call: a scan's completion or a broadcast may grow the lists' arrays.
+            up_rows, up_n, up_row_of, up_next_close, win_close = up.held_arrays()
+            k_clock = self._next_clock_event()
+            news_sender, news_target = kn.reserve_news("imaged", 0)
+            counts[:] = (images.n, failures.n, kn.n_pending("imaged"), 0)
+            total_reward[0] = 0.0
+            k_in = self.k
+            k, status = _instants.run_to_event(
+                k_in, k_clock, self.control_period_s, p.warmup_k, p.active_k, self._scan_tol_mrp, acts.kind,
+                acts.k_start, acts.k_end, acts.k_open, acts.k_last, acts.target, acts._scanned_k, acts.n_scanned,
+                self.attitude.compiled_loop_arguments(k_clock - k_in), self.deciding, flags, stop_from,
+                ledger.priority, ledger.first_image_time_s, ledger.image_count, total_reward, kn.known, kn.imaged,
+                news_sender, news_target, up_rows, up_n, up_row_of, up_next_close, win_close, self.first_imager,
+                rewards, images.floats, images.ints, failures.floats, failures.ints, counts,
+            )  # fmt: skip
+            self.k = k
+            images.n, failures.n = int(counts[_instants.N_IMAGES]), int(counts[_instants.N_FAILURES])
+            kn.set_n_pending("imaged", int(counts[_instants.N_NEWS]))
+            ledger.total_reward += float(total_reward[0])
+            self.attitude.advanced(k - k_in, int(counts[_instants.ATTITUDE_STATUS]))  # raises if it diverged
+            if status == _instants.NEED_ROOM:
+                images.reserve(n)
+                failures.reserve(n)
+                kn.reserve_news("imaged", n)
+                continue
+            if self._finish_instant(flags):
+                return
+
+    def _finish_instant(self, flags: np.ndarray) -> bool:
+        """The rest of an instant the compiled loop handled up to its scan completions: those, then
+        the clock's events; True when :meth:`run` returns (someone decides, or the episode ended)."""
+        k, t = self.k, self.t_s
+        if self._oracle:
+            self._oracle_reveal()
+        done = np.flatnonzero(flags & SCAN_ENDS)
+        if done.size:
+            for s in done.tolist():
+                self._complete_scan(s)
+            self._end_action(done)
+        if self._k_comm and k > 0 and k % self._k_comm == 0:
+            self._broadcast(t)
+            self._give_up_imaged_targets(t)
+        if k >= self.k_final:
+            self._finish(t)
+            stop = True
+        else:
+            stop = bool(self.deciding.any())
+        if self.frame_period_k and k % self.frame_period_k == 0:
+            self.on_frame()
+        return stop
+
+    def _run_python(self, rewards: np.ndarray) -> None:
+        """:meth:`run`'s loop in Python (the attitude back-end ``"numba-pyloop"``; the reference of
+        the compiled loop in the tests)."""
         stop_from = np.empty(self.n_satellites, dtype=np.int64)
         flags = np.zeros(self.n_satellites, dtype=np.uint8)
         while True:
@@ -375,7 +450,7 @@ class TipCueSimulation:
             if self.frame_period_k and self.k % self.frame_period_k == 0:
                 self.on_frame()
             if stop:
-                return rewards
+                return
 
     def _end_action(self, sats) -> None:
         self.actions.end(sats)

@@ -1,7 +1,10 @@
 """The episode's event log: every decision, image, failed action and scan, as plain rows.
 
-Rows are appended as tuples during the episode (cheap) and turned into numpy structured arrays by
-:meth:`EventLog.tables`; :meth:`EventLog.to_json` and :meth:`EventLog.to_csv` save them.
+Each table's rows live in growable numpy buffers (:class:`EventRows`: float columns and int
+columns), appended by the event loop in Python or by its compiled kernel (:mod:`tipcue.env._instants`)
+in the same buffers, so the rows keep the order in which they happened. :meth:`EventLog.tables`
+gives them as numpy structured arrays, the ``decisions`` / ``images`` / ``failures`` / ``scans``
+properties as lists of tuples; :meth:`EventLog.to_json` and :meth:`EventLog.to_csv` save them.
 """
 
 from __future__ import annotations
@@ -23,28 +26,80 @@ SCAN_DTYPE = np.dtype([
 #: the image, or the satellite heard that the target was already imaged.
 FAILURE_REASONS = ("masked", "window_closed", "already_imaged")
 FAILED_MASKED, FAILED_WINDOW_CLOSED, FAILED_ALREADY_IMAGED = FAILURE_REASONS
+#: A failure's reason as the int the failures buffer holds (its index in FAILURE_REASONS).
+FAILURE_CODE = {reason: code for code, reason in enumerate(FAILURE_REASONS)}
+
+#: Each table's columns, in its dtype's order, as (name, "f" float buffer | "i" int buffer).
+_COLUMNS = {
+    "decisions": (DECISION_DTYPE, ("f", "i", "i", "i")),
+    "images": (IMAGE_DTYPE, ("f", "i", "i", "f", "i")),
+    "failures": (FAILURE_DTYPE, ("f", "i", "i", "i")),
+    "scans": (SCAN_DTYPE, ("f", "f", "i", "i", "i", "i", "i")),
+}
+_INITIAL_ROWS = 256
+
+
+class EventRows:
+    """One table's rows: ``floats [capacity, F]`` (float64) and ``ints [capacity, I]`` (int64) of
+    which the first ``n`` rows are filled; the columns of the table's dtype, split by kind in order."""
+
+    def __init__(self, n_float: int, n_int: int):
+        self.floats = np.zeros((_INITIAL_ROWS, n_float))
+        self.ints = np.zeros((_INITIAL_ROWS, n_int), dtype=np.int64)
+        self.n = 0
+
+    def reserve(self, k: int) -> None:
+        """Room for ``k`` more rows."""
+        if self.n + k > self.floats.shape[0]:
+            size = max(2 * self.floats.shape[0], self.n + k)
+            for name in ("floats", "ints"):
+                old = getattr(self, name)
+                new = np.zeros((size, old.shape[1]), dtype=old.dtype)
+                new[: self.n] = old[: self.n]
+                setattr(self, name, new)
+
+    def append(self, floats: tuple, ints: tuple) -> None:
+        if self.n == self.floats.shape[0]:
+            self.reserve(1)
+        self.floats[self.n] = floats
+        self.ints[self.n] = ints
+        self.n += 1
 
 
 class EventLog:
     def __init__(self, n_satellites: int):
         self.n_satellites = n_satellites
-        self.decisions: list[tuple] = []
-        self.images: list[tuple] = []
-        self.failures: list[tuple] = []
-        self.scans: list[tuple] = []
+        self.rows = {name: EventRows(kinds.count("f"), kinds.count("i")) for name, (_, kinds) in _COLUMNS.items()}
         self.t_end_s: float | None = None
 
+    def __setstate__(self, state: dict) -> None:
+        if "rows" in state:
+            self.__dict__.update(state)
+            return
+        # Saved by tipcue before the buffers: one list of tuples per table.
+        state = dict(state)
+        lists = {name: state.pop(name) for name in _COLUMNS}
+        self.__dict__.update(state)
+        self.rows = {name: EventRows(kinds.count("f"), kinds.count("i")) for name, (_, kinds) in _COLUMNS.items()}
+        for name, rows in lists.items():
+            kinds = _COLUMNS[name][1]
+            for row in rows:
+                values = [FAILURE_CODE[v] if isinstance(v, str) else v for v in row]
+                self.rows[name].append(tuple(v for v, c in zip(values, kinds) if c == "f"),
+                                       tuple(v for v, c in zip(values, kinds) if c == "i"))
+
+    # ------------------------------------------------------------------ appending
     def decision(self, t_s, sat, action, target) -> None:
-        self.decisions.append((t_s, sat, action, target))
+        self.rows["decisions"].append((t_s,), (sat, action, target))
 
     def image(self, t_s, sat, target, reward, first) -> None:
-        self.images.append((t_s, sat, target, reward, first))
+        self.rows["images"].append((t_s, reward), (sat, target, first))
 
     def failure(self, t_s, sat, target, reason) -> None:
-        self.failures.append((t_s, sat, target, reason))
+        self.rows["failures"].append((t_s,), (sat, target, FAILURE_CODE[reason]))
 
     def scan(self, t_start_s, t_end_s, sat, scanned_instants, revealed, new, complete=True) -> None:
-        self.scans.append((t_start_s, t_end_s, sat, scanned_instants, revealed, new, complete))
+        self.rows["scans"].append((t_start_s, t_end_s), (sat, scanned_instants, revealed, new, complete))
 
     def finish(self, t_s: float, scanning: np.ndarray, scan_start_s: np.ndarray) -> None:
         """Close the log at the end of the episode (scans still running are logged as incomplete)."""
@@ -52,22 +107,64 @@ class EventLog:
         for s in np.flatnonzero(scanning):
             self.scan(float(scan_start_s[s]), float(t_s), int(s), 0, 0, 0, complete=False)
 
-    def images_at(self, t_s: float) -> dict[int, int]:
-        """``{satellite: target}`` of the images taken at time ``t_s`` (the latest rows)."""
-        out = {}
-        for t, sat, target, _reward, _first in reversed(self.images):
-            if t != t_s:
-                break
-            out[int(sat)] = int(target)
+    # ------------------------------------------------------------------ reading
+    def table(self, name: str) -> np.ndarray:
+        """One table (``"decisions"``, ``"images"``, ``"failures"`` or ``"scans"``) as a structured array."""
+        if name not in _COLUMNS:
+            raise ValueError(f"unknown event table {name!r}; the tables are {list(_COLUMNS)}")
+        dtype, kinds = _COLUMNS[name]
+        rows = self.rows[name]
+        n = rows.n
+        out = np.zeros(n, dtype=dtype)
+        i_float = i_int = 0
+        for field, kind in zip(dtype.names, kinds):
+            if kind == "f":
+                out[field] = rows.floats[:n, i_float]
+                i_float += 1
+            else:
+                col = rows.ints[:n, i_int]
+                i_int += 1
+                out[field] = np.asarray(FAILURE_REASONS)[col] if field == "reason" else col
         return out
 
     def tables(self) -> dict[str, np.ndarray]:
-        return {
-            "decisions": np.array(self.decisions, dtype=DECISION_DTYPE),
-            "images": np.array(self.images, dtype=IMAGE_DTYPE),
-            "failures": np.array(self.failures, dtype=FAILURE_DTYPE),
-            "scans": np.array(self.scans, dtype=SCAN_DTYPE),
-        }
+        return {name: self.table(name) for name in _COLUMNS}
+
+    def count(self, name: str) -> int:
+        """The number of rows of one table so far."""
+        if name not in _COLUMNS:
+            raise ValueError(f"unknown event table {name!r}; the tables are {list(_COLUMNS)}")
+        return self.rows[name].n
+
+    @property
+    def decisions(self) -> list[tuple]:
+        """``(t_s, sat, action, target)`` rows (a new list)."""
+        return self.table("decisions").tolist()
+
+    @property
+    def images(self) -> list[tuple]:
+        """``(t_s, sat, target, reward, first)`` rows (a new list)."""
+        return self.table("images").tolist()
+
+    @property
+    def failures(self) -> list[tuple]:
+        """``(t_s, sat, target, reason)`` rows (a new list)."""
+        return self.table("failures").tolist()
+
+    @property
+    def scans(self) -> list[tuple]:
+        """``(t_start_s, t_end_s, sat, scanned_instants, revealed, new, complete)`` rows (a new list)."""
+        return self.table("scans").tolist()
+
+    def images_at(self, t_s: float) -> dict[int, int]:
+        """``{satellite: target}`` of the images taken at time ``t_s`` (the latest rows)."""
+        rows = self.rows["images"]
+        out = {}
+        for i in range(rows.n - 1, -1, -1):
+            if rows.floats[i, 0] != t_s:
+                break
+            out[int(rows.ints[i, 0])] = int(rows.ints[i, 1])
+        return out
 
     def to_json(self, path) -> Path:
         path = Path(path)

@@ -98,15 +98,32 @@ class Knowledge:
                 state["_n_pending"][kind] = sender.size
         self.__dict__.update(state)
 
-    def _queue(self, kind: str, sat: int, targets) -> None:
-        """Append news entries (sender ``sat``) for ``targets``: an int (one image) or an array."""
+    def reserve_news(self, kind: str, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """Room for ``k`` more pending news entries of ``kind`` (``"known"`` or ``"imaged"``); returns
+        the (sender, target) buffers, of which the first ``n_pending(kind)`` entries are filled (the
+        env's compiled event loop appends images' news there, then :meth:`set_n_pending`)."""
         sender, target = self._pending[kind]
         n = self._n_pending[kind]
-        k = 1 if isinstance(targets, (int, np.integer)) else targets.size
         if n + k > sender.size:
             size = max(2 * sender.size, n + k)
             sender, target = (np.resize(a, size) for a in (sender, target))
             self._pending[kind] = sender, target
+        return sender, target
+
+    def n_pending(self, kind: str) -> int:
+        return self._n_pending[kind]
+
+    def set_n_pending(self, kind: str, n: int) -> None:
+        """Entries ``[:n]`` of the ``kind`` buffers (:meth:`reserve_news`) are the pending news."""
+        if not 0 <= n <= self._pending[kind][0].size:
+            raise ValueError(f"n = {n} pending {kind} entries: the buffers hold {self._pending[kind][0].size}")
+        self._n_pending[kind] = int(n)
+
+    def _queue(self, kind: str, sat: int, targets) -> None:
+        """Append news entries (sender ``sat``) for ``targets``: an int (one image) or an array."""
+        n = self._n_pending[kind]
+        k = 1 if isinstance(targets, (int, np.integer)) else targets.size
+        sender, target = self.reserve_news(kind, k)
         sender[n : n + k] = sat
         target[n : n + k] = targets
         self._n_pending[kind] = n + k

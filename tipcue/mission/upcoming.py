@@ -59,6 +59,11 @@ class UpcomingTargets:
         return (self._rows, self._n, self._row_of, self._next_close_s, w.target, w.t_close_s, w.pair_key,
                 w.pair_close_s, w.pair_order, w.n_targets)
 
+    def held_arrays(self):
+        """``(rows, n, row_of, next_close_s, window_t_close_s)``: the lists' arrays as the compiled
+        kernels read and update them (:func:`remove_held`; the env's compiled event loop)."""
+        return self._rows, self._n, self._row_of, self._next_close_s, self.windows.t_close_s
+
     def add(self, sat: int, targets: np.ndarray, t_s: float) -> None:
         """Targets that just joined K_sat \\ I_sat (not already held) enter with their next window."""
         targets = np.asarray(targets, dtype=np.intp)
@@ -71,7 +76,7 @@ class UpcomingTargets:
         """Targets (an int or an array) that left K_sat \\ I_sat (imaged, by ``sat`` or as it heard)."""
         if isinstance(targets, (int, np.integer)):  # one image (the event loop's call)
             if self._row_of[sat, targets] >= 0:
-                _remove_one(self._rows, self._n, self._row_of, self._next_close_s, self.windows.t_close_s, int(sat),
+                remove_held(self._rows, self._n, self._row_of, self._next_close_s, self.windows.t_close_s, int(sat),
                             int(targets))  # fmt: skip
             return
         targets = np.asarray(targets, dtype=np.intp)
@@ -156,13 +161,13 @@ def _remove(rows, n, row_of, next_close, win_target, win_close, pair_key, pair_c
             targets):  # fmt: skip
     for q in range(targets.size):
         if row_of[s, targets[q]] >= 0:
-            _remove_one(rows, n, row_of, next_close, win_close, s, targets[q])
+            remove_held(rows, n, row_of, next_close, win_close, s, targets[q])
 
 
 @numba.njit(cache=True, nogil=True)
-def _remove_one(rows, n, row_of, next_close, win_close, s, target):
-    """Held target ``target`` leaves s's list: its row is found by binary search (the list is
-    sorted) and the least close time is looked up again only if that row held it."""
+def remove_held(rows, n, row_of, next_close, win_close, s, target):
+    """Held target ``target`` leaves s's list (compiled callers: the arrays of
+    :meth:`UpcomingTargets.held_arrays`): its row is found by binary search (the list is sorted) and the least close time is looked up again only if that row held it."""
     row = row_of[s, target]
     row_of[s, target] = -1
     m = n[s]

@@ -1,0 +1,93 @@
+"""The compiled event loop (``tipcue.env._instants``, the ``"numba"`` attitude back-end) plays the same
+episodes as the Python loop (``TipCueSimulation._run_python``, back-end ``"numba-pyloop"``: the same
+flight software stepped by ``mujoco.mj_step`` from Python, every instant handled in Python).
+
+The episodes are long enough for every buffer the compiled loop writes to grow mid-episode (the
+event log's 256 rows, the pending news, the upcoming lists' 64 slots), in every knowledge and
+communication mode and with the plus observation.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import tipcue
+from tipcue.policies import make_policy
+from tipcue.rollout import run_episode
+
+CASES = {
+    "ring6-free": dict(constellation="ring", n_satellites=6, comm="free", target_rate_per_hour=1000.0, episode_orbits=5.0),
+    "string3-none": dict(constellation="string", n_satellites=3, comm="none", target_rate_per_hour=900.0,
+                         episode_orbits=6.0),
+    "ring12-range": dict(constellation="ring", n_satellites=12, comm="range", comm_range_km=6000.0,
+                         target_rate_per_hour=800.0, episode_orbits=1.0),
+    "ring6-oracle": dict(constellation="ring", n_satellites=6, knowledge="oracle", target_rate_per_hour=700.0,
+                         episode_orbits=1.5),
+    "ring6-plus": dict(constellation="ring", n_satellites=6, observation="plus", target_rate_per_hour=800.0,
+                       episode_orbits=3.0),
+}
+
+
+def _play(fields: dict, backend: str, policy: str):
+    env = tipcue.parallel_env(**fields, attitude_backend=backend)
+    run_episode(env, make_policy(policy, seed=5), seed=11)
+    sim = env.sim
+    state = {
+        "known": sim.knowledge.known,
+        "imaged": sim.knowledge.imaged,
+        "first_image_time_s": sim.ledger.first_image_time_s,
+        "image_count": sim.ledger.image_count,
+        "first_imager": sim.first_imager,
+        "first_reveal_s": sim.first_reveal_s,
+        "qpos": sim.attitude.data.qpos.copy(),
+    }
+    return env.event_log.tables(), state, sim
+
+
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_compiled_loop_plays_the_python_loops_episode(name):
+    policy = "greedy" if name != "ring6-oracle" else "scan-when-few"
+    tables_py, state_py, _ = _play(CASES[name], "numba-pyloop", policy)
+    tables_c, state_c, sim = _play(CASES[name], "numba", policy)
+    assert sim.attitude.backend == "numba"
+    for table in tables_py:
+        assert tables_c[table].shape == tables_py[table].shape, table
+        assert (tables_c[table] == tables_py[table]).all(), table
+    for key in state_py:
+        np.testing.assert_array_equal(state_c[key], state_py[key], err_msg=key)
+    if name in ("ring6-free", "string3-none", "ring6-plus"):  # long enough for the log's regrowth
+        assert sim.log.count("images") > 256
+    if name == "ring6-free":  # and for the upcoming lists'
+        assert sim.upcoming.held_arrays()[0].shape[1] > 64
+
+
+def test_event_log_rows_tables_and_old_saved_layout():
+    import pickle
+
+    from tipcue.env.events import EventLog
+
+    log = EventLog(3)
+    for i in range(300):  # past the buffers' first 256 rows
+        log.decision(float(i), i % 3, 32, -1)
+    log.image(5.0, 1, 17, 0.75, True)
+    log.image(5.0, 2, 18, 0.0, False)
+    log.failure(6.0, 0, 9, "window_closed")
+    log.scan(1.0, 181.0, 2, 90, 4, 3)
+    assert log.count("decisions") == 300 and log.decisions[299] == (299.0, 2, 32, -1)
+    assert log.images == [(5.0, 1, 17, 0.75, True), (5.0, 2, 18, 0.0, False)]
+    assert log.failures == [(6.0, 0, 9, "window_closed")] and log.scans == [(1.0, 181.0, 2, 90, 4, 3, True)]
+    assert log.images_at(5.0) == {1: 17, 2: 18} and log.images_at(4.0) == {}
+    assert log.tables()["failures"]["reason"].tolist() == ["window_closed"]
+    with pytest.raises(ValueError, match="unknown event table 'image'"):
+        log.table("image")
+    # A log pickled before the buffers (one list of tuples per table) loads with the same rows.
+    old = EventLog.__new__(EventLog)
+    old.__dict__.update(n_satellites=3, t_end_s=None, decisions=log.decisions, images=log.images,
+                        failures=log.failures, scans=log.scans)
+    state = dict(old.__dict__)
+    loaded = pickle.loads(pickle.dumps(log))
+    restored = EventLog.__new__(EventLog)
+    restored.__setstate__(state)
+    for name in ("decisions", "images", "failures", "scans"):
+        assert getattr(restored, name) == getattr(log, name) == getattr(loaded, name)

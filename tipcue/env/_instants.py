@@ -1,0 +1,191 @@
+"""The event loop between two decisions, compiled: advances and the instants' images, closed windows
+and masked ends in one call (:func:`run_to_event`).
+
+:meth:`tipcue.env.core.TipCueSimulation.run` calls it with the mission's flat arrays (the action
+table, the attitude loop's state, the ledger, the known and imaged sets and their pending news, the
+upcoming lists, the event log's buffers). It repeats, as the Python loop of ``run`` does: plan the
+advance (:func:`tipcue.env.actions._plan_advance`), step the attitude
+(:func:`tipcue.attitude._kernels.advance_loop`, MuJoCo's C ``mj_step`` inside), record the scanned
+instants, then handle the instant reached: images (the ledger's same-instant split, the imager's
+sets and news, its upcoming list, the log), scanned instants, windows closed without an image,
+masked actions ending. It returns at the first instant at which some satellite must decide, a scan
+completes (the Python side completes it: geometry, reveal, knowledge) or the clock event ``k_clock``
+(a broadcast, a frame, the episode's end) comes, with the instant's own handling done; the rest of
+that instant is Python's. The order of the handlers and of the rows each appends is the Python
+loop's; ``tests/test_eventlog_identity.py`` holds both to the recorded episodes.
+
+Statuses: :data:`AT_EVENT` (instant ``k`` handled), :data:`NEED_ROOM` (nothing done: the log or the
+news buffers need room for one more instant's rows, ``S`` each; grow them and call again),
+:data:`DIVERGED` (the attitude diverged after ``k - k_in`` steps; ``counts[3]`` holds the attitude
+kernel's status).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from ..attitude._kernels import N_REC, NEVER_STEP, O_ERR_NORM, O_SETTLED, R_ERR_NORM, advance_loop
+from ..mission.upcoming import remove_held
+from .actions import (
+    _IDLE,
+    IMAGES_NOW,
+    MASKED_ENDS,
+    NEVER,
+    SCAN_ACTIVE,
+    SCAN_ENDS,
+    WINDOW_CLOSED,
+    _instant_flags,
+    _plan_advance,
+    _record_scanned,
+)
+from .events import FAILURE_CODE, FAILED_WINDOW_CLOSED
+
+AT_EVENT, NEED_ROOM, DIVERGED = 0, 1, 2
+#: counts[] slots: rows of the images and failures buffers, pending imaged news, the attitude status.
+N_IMAGES, N_FAILURES, N_NEWS, ATTITUDE_STATUS = 0, 1, 2, 3
+_WINDOW_CLOSED_CODE = FAILURE_CODE[FAILED_WINDOW_CLOSED]
+
+
+@numba.njit(cache=True, nogil=True)
+def _end_action(s, kind, k_end, deciding):
+    kind[s] = _IDLE
+    k_end[s] = NEVER
+    deciding[s] = True
+
+
+@numba.njit(cache=True, nogil=True)
+def _take_images(t, flags, kind, k_end, act_target, deciding, priority, first_image_time_s, image_count,
+                 total_reward, known, imaged, news_sender, news_target, up_rows, up_n, up_row_of, up_next_close,
+                 win_close, first_imager, rewards, img_f, img_i, counts):  # fmt: skip
+    """The satellites with ``IMAGES_NOW`` take their image at ``t``, in satellite order: first images
+    (on the state before the instant) pay the priority, split evenly between same-instant takers of
+    one target; the imager's I_s and K_s take the target, its news is queued, its upcoming list drops
+    it; the image is logged and the action ends."""
+    n_sat = flags.size
+    sats = np.empty(n_sat, dtype=np.intp)
+    m = 0
+    for s in range(n_sat):
+        if flags[s] & IMAGES_NOW:
+            sats[m] = s
+            m += 1
+    first = np.empty(m, dtype=np.bool_)
+    for i in range(m):
+        first[i] = not math.isfinite(first_image_time_s[act_target[sats[i]]])
+    paid = np.zeros(m)
+    for i in range(m):
+        j = act_target[sats[i]]
+        if first[i]:
+            takers = 0
+            for q in range(m):
+                if first[q] and act_target[sats[q]] == j:
+                    takers += 1
+            paid[i] = priority[j] / takers
+    instant_total = 0.0
+    for i in range(m):
+        j = act_target[sats[i]]
+        if first[i]:
+            first_image_time_s[j] = t
+        image_count[j] += 1
+        instant_total += paid[i]
+    total_reward[0] += instant_total
+    for i in range(m):
+        s = sats[i]
+        j = act_target[s]
+        rewards[s] += paid[i]
+        if not imaged[s, j]:
+            known[s, j] = True
+            imaged[s, j] = True
+            news_sender[counts[N_NEWS]] = s
+            news_target[counts[N_NEWS]] = j
+            counts[N_NEWS] += 1
+        if up_row_of[s, j] >= 0:
+            remove_held(up_rows, up_n, up_row_of, up_next_close, win_close, s, j)
+        if first[i] and first_imager[j] < 0:
+            first_imager[j] = s
+        row = counts[N_IMAGES]
+        img_f[row, 0] = t
+        img_f[row, 1] = paid[i]
+        img_i[row, 0] = s
+        img_i[row, 1] = j
+        img_i[row, 2] = 1 if first[i] else 0
+        counts[N_IMAGES] = row + 1
+    for i in range(m):
+        _end_action(sats[i], kind, k_end, deciding)
+
+
+@numba.njit(cache=True, nogil=True)
+def run_to_event(k, k_clock, tc, warmup_k, active_k, scan_tol_mrp, kind, k_start, k_end, k_open, k_last, act_target,
+                 scanned_k, n_scanned, attitude, deciding, flags, stop_from, priority, first_image_time_s,
+                 image_count, total_reward, known, imaged, news_sender, news_target, up_rows, up_n, up_row_of,
+                 up_next_close, win_close, first_imager, rewards, img_f, img_i, fail_f, fail_i, counts):  # fmt: skip
+    """Advance from instant ``k`` (handled) and handle the instants reached until an event (see the
+    module's docstring); returns ``(k, status)``. ``attitude`` is
+    :meth:`tipcue.attitude.AttitudeSim.compiled_loop_arguments`; ``counts`` (int64 [4]) the
+    buffers' fill counts in and out; ``flags [S]`` holds the last instant's action bits."""
+    (fn_addr, m_addr, d_addr, n_sub, qpos, qvel, ctrl, t0, k_att0, att_tc, theta0, eph, eph_h, modes, target_ecef,
+     hold_sigma, z, z_new, out, params) = attitude  # fmt: skip
+    n_sat = kind.size
+    no_rec = np.zeros((0, n_sat, N_REC))
+    settled = np.empty(n_sat, dtype=np.bool_)
+    err_norm = np.empty((1, n_sat))
+    k_in = k
+    while True:
+        if (counts[N_IMAGES] + n_sat > img_f.shape[0] or counts[N_FAILURES] + n_sat > fail_f.shape[0]
+                or counts[N_NEWS] + n_sat > news_sender.size):  # fmt: skip
+            return k, NEED_ROOM
+        k_next, record = _plan_advance(kind, k_start, k_end, k_open, k_last, k, k_clock, warmup_k, active_k,
+                                       NEVER_STEP, stop_from)  # fmt: skip
+        n = k_next - k
+        mode = 0
+        for s in range(n_sat):
+            if stop_from[s] != NEVER_STEP:
+                mode = 1
+        rec = np.zeros((n + 1, n_sat, N_REC)) if record else no_rec
+        steps, status = advance_loop(fn_addr, m_addr, d_addr, n_sub, qpos, qvel, ctrl, t0, k_att0 + (k - k_in), att_tc,
+                                     theta0, eph, eph_h, n, modes, target_ecef, hold_sigma, z, z_new, out, params,
+                                     stop_from, mode, rec)  # fmt: skip
+        if status != 0:
+            counts[ATTITUDE_STATUS] = status
+            return k + steps, DIVERGED
+        if record and steps > 1:
+            _record_scanned(kind, k_start, warmup_k, active_k, k + 1, rec[1:steps, :, R_ERR_NORM], scan_tol_mrp,
+                            scanned_k, n_scanned)  # fmt: skip
+        k += steps
+        # The instant k.
+        t = k * tc
+        for s in range(n_sat):
+            settled[s] = out[s, O_SETTLED] > 0.5
+        happening = _instant_flags(kind, k_start, k_end, k_open, k_last, settled, k, warmup_k, active_k, flags)
+        if happening:
+            if happening & IMAGES_NOW:
+                _take_images(t, flags, kind, k_end, act_target, deciding, priority, first_image_time_s, image_count,
+                             total_reward, known, imaged, news_sender, news_target, up_rows, up_n, up_row_of,
+                             up_next_close, win_close, first_imager, rewards, img_f, img_i, counts)  # fmt: skip
+            if happening & SCAN_ACTIVE:
+                for s in range(n_sat):
+                    err_norm[0, s] = out[s, O_ERR_NORM]
+                _record_scanned(kind, k_start, warmup_k, active_k, k, err_norm, scan_tol_mrp, scanned_k, n_scanned)
+            if happening & WINDOW_CLOSED:
+                for s in range(n_sat):
+                    if flags[s] & WINDOW_CLOSED:
+                        row = counts[N_FAILURES]
+                        fail_f[row, 0] = t
+                        fail_i[row, 0] = s
+                        fail_i[row, 1] = act_target[s]
+                        fail_i[row, 2] = _WINDOW_CLOSED_CODE
+                        counts[N_FAILURES] = row + 1
+                        _end_action(s, kind, k_end, deciding)
+            if happening & MASKED_ENDS:
+                for s in range(n_sat):
+                    if flags[s] & MASKED_ENDS:
+                        _end_action(s, kind, k_end, deciding)
+            if happening & SCAN_ENDS:
+                return k, AT_EVENT
+        if k >= k_clock:
+            return k, AT_EVENT
+        for s in range(n_sat):
+            if deciding[s]:
+                return k, AT_EVENT
