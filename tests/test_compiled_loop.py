@@ -59,7 +59,7 @@ def test_compiled_loop_plays_the_python_loops_episode(name):
     if name in ("ring6-free", "string3-none", "ring6-plus"):  # long enough for the log's regrowth
         assert sim.log.count("images") > 256
     if name == "ring6-free":  # and for the upcoming lists'
-        assert sim.upcoming.held_arrays()[0].shape[1] > 64
+        assert sim.upcoming.kernel_arrays()[0].shape[1] > 64
 
 
 def test_event_log_rows_tables_and_old_saved_layout():

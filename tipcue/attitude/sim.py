@@ -311,7 +311,7 @@ class AttitudeSim:
 
     def _changed(self, idx) -> None:
         self._fresh = False
-        self._any_two_axis = bool(np.any(self._modes != int(PointingMode.HOLD)))
+        self._any_two_axis = bool((self._modes != K.MODE_HOLD).any())
 
     def _need_ephemeris(self, what: str) -> None:
         if self.ephemeris is None:
@@ -532,6 +532,17 @@ class AttitudeSim:
             self._eph, self._eph_step_s, self._modes, self._target_ecef, self._hold_sigma, self._z, self._z_new,
             self._out, self._params,
         )  # fmt: skip
+
+    def pointing_arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(modes [S] int64, target_ecef_m [S, 3])``: the pointing references as a compiled caller
+        (the env's decision path) sets them, for Earth-fixed targets it guarantees to be ground
+        points (:meth:`point_at`'s check); it then calls :meth:`pointing_changed`."""
+        self._need_ephemeris("target")
+        return self._modes, self._target_ecef
+
+    def pointing_changed(self) -> None:
+        """The references of :meth:`pointing_arrays` were changed."""
+        self._changed(None)
 
     def advanced(self, steps: int, status: int) -> None:
         """``steps`` control steps ran (the kernel's ``(steps, status)``): the clock moves on; a non-zero

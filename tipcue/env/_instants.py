@@ -1,5 +1,6 @@
-"""The event loop between two decisions, compiled: advances and the instants' images, closed windows
-and masked ends in one call (:func:`run_to_event`).
+"""The compiled decision path: the deciding satellites' new actions (:func:`start_actions`), the
+event loop between two decisions (advances and the instants' images, closed windows and masked ends
+in one call, :func:`run_to_event`) and the deciding satellites' observations (:func:`observe_into`).
 
 :meth:`tipcue.env.core.TipCueSimulation.run` calls it with the mission's flat arrays (the action
 table, the attitude loop's state, the ledger, the known and imaged sets and their pending news, the
@@ -14,7 +15,8 @@ completes (the Python side completes it: geometry, reveal, knowledge) or the clo
 that instant is Python's. The order of the handlers and of the rows each appends is the Python
 loop's; ``tests/test_eventlog_identity.py`` holds both to the recorded episodes.
 
-Statuses: :data:`AT_EVENT` (instant ``k`` handled), :data:`NEED_ROOM` (nothing done: the log or the
+Statuses: :data:`AT_EVENT` (instant ``k`` handled, a scan completes there or it is ``k_clock``),
+:data:`DECIDE` (instant ``k`` handled, only decisions are left of it), :data:`NEED_ROOM` (nothing done: the log or the
 news buffers need room for one more instant's rows, ``S`` each; grow them and call again),
 :data:`DIVERGED` (the attitude diverged after ``k - k_in`` steps; ``counts[3]`` holds the attitude
 kernel's status).
@@ -27,10 +29,24 @@ import math
 import numba
 import numpy as np
 
-from ..attitude._kernels import N_REC, NEVER_STEP, O_ERR_NORM, O_SETTLED, R_ERR_NORM, advance_loop
-from ..mission.upcoming import remove_held
+from ..attitude._kernels import (
+    MODE_NADIR,
+    MODE_TARGET,
+    N_REC,
+    NEVER_STEP,
+    O_ERR_NORM,
+    O_SETTLED,
+    R_ERR_NORM,
+    advance_loop,
+    body_frames,
+)
+from ..mission.upcoming import first_rows_into, remove_held
+from ..orbit._compiled import states_at_times
 from .actions import (
     _IDLE,
+    _IMAGE,
+    _MASKED,
+    _SCAN,
     IMAGES_NOW,
     MASKED_ENDS,
     NEVER,
@@ -40,13 +56,16 @@ from .actions import (
     _instant_flags,
     _plan_advance,
     _record_scanned,
+    _start_row,
 )
-from .events import FAILURE_CODE, FAILED_WINDOW_CLOSED
+from .events import FAILED_MASKED, FAILED_WINDOW_CLOSED, FAILURE_CODE
+from .observation import _observation_kernel
 
-AT_EVENT, NEED_ROOM, DIVERGED = 0, 1, 2
+AT_EVENT, DECIDE, NEED_ROOM, DIVERGED = 0, 1, 2, 3
 #: counts[] slots: rows of the images and failures buffers, pending imaged news, the attitude status.
 N_IMAGES, N_FAILURES, N_NEWS, ATTITUDE_STATUS = 0, 1, 2, 3
 _WINDOW_CLOSED_CODE = FAILURE_CODE[FAILED_WINDOW_CLOSED]
+_MASKED_CODE = FAILURE_CODE[FAILED_MASKED]
 
 
 @numba.njit(cache=True, nogil=True)
@@ -188,4 +207,94 @@ def run_to_event(k, k_clock, tc, warmup_k, active_k, scan_tol_mrp, kind, k_start
             return k, AT_EVENT
         for s in range(n_sat):
             if deciding[s]:
-                return k, AT_EVENT
+                return k, DECIDE
+
+
+@numba.njit(cache=True, nogil=True)
+def observe_into(obs, mask, rows, counts, sats, t, theta, eph_grid, eph_step_s, qpos, qvel, upcoming, w_target,
+                 w_t_open, w_t_close, tgt_ecef, prio):  # fmt: skip
+    """The Table 1 observations ``obs [M, D]`` (float32, zeroed; a plus block is left zero), action
+    masks ``mask [M, N + 1]``, the slots' window rows ``rows [M, N]`` (-1: padded) and the upcoming
+    lists' lengths ``counts [M]`` of satellites ``sats [M]`` at ``t`` (Earth angle ``theta``): the
+    upcoming lists' first N rows (:func:`first_rows_into`, ``upcoming`` =
+    :meth:`UpcomingTargets.kernel_arrays`), the orbit there (the ephemeris' interpolant), the body
+    frames from MuJoCo's state and :func:`tipcue.env.observation.build_observations`' kernel."""
+    (up_rows, up_n, up_row_of, up_next_close, up_target, up_close, pair_key, pair_close, pair_order,
+     n_targets) = upcoming  # fmt: skip
+    first_rows_into(up_rows, up_n, up_row_of, up_next_close, up_target, up_close, pair_key, pair_close, pair_order,
+                    n_targets, sats, t, rows, counts)  # fmt: skip
+    n_all = eph_grid.shape[2]
+    r_all = np.empty((1, n_all, 3))
+    v_all = np.empty((1, n_all, 3))
+    times = np.full(1, t)
+    states_at_times(eph_grid, eph_step_s, times, r_all, v_all)
+    m = sats.size
+    r = np.empty((m, 3))
+    v = np.empty((m, 3))
+    for i in range(m):
+        for c in range(3):
+            r[i, c] = r_all[0, sats[i], c]
+            v[i, c] = v_all[0, sats[i], c]
+    dcm = np.empty((m, 3, 3))
+    omega = np.empty((m, 3))
+    body_frames(qpos, qvel, sats, dcm, omega)
+    _observation_kernel(obs, t, theta, r, v, dcm, omega, rows, w_target, w_t_open, w_t_close, tgt_ecef, prio)
+    n_slots = rows.shape[1]
+    for i in range(m):
+        for q in range(n_slots):
+            mask[i, q] = 1 if rows[i, q] >= 0 else 0
+        mask[i, n_slots] = 1
+
+
+@numba.njit(cache=True, nogil=True)
+def start_actions(sats, actions, k, tc, scan_duration_k, obs_rows, w_target, w_t_open, w_t_close, tgt_ecef, kind,
+                  k_start, k_end, k_open, k_last, act_target, n_scanned, deciding, last_decision_k, att_modes,
+                  att_target_ecef, dec_f, dec_i, fail_f, fail_i, counts):  # fmt: skip
+    """Satellites ``sats [M]`` (ascending) start ``actions [M]`` (checked) at instant ``k``: a scan
+    (action N) points at nadir; image action i its observed slot's target (the window of
+    ``obs_rows[s, i]``, from its first instant after ``k``) or, for a padded slot (row -1), the
+    masked action, logged as failed; each decision is logged. The log's buffers need room for ``M``
+    rows (``counts``: decisions, failures); returns whether a pointing reference changed."""
+    n_obs = obs_rows.shape[1]
+    t = k * tc
+    changed = False
+    for i in range(sats.size):
+        s = sats[i]
+        a = actions[i]
+        deciding[s] = False
+        last_decision_k[s] = k
+        target = -1
+        if a == n_obs:
+            _start_row(s, k, _SCAN, k + scan_duration_k, kind, k_start, k_end, k_open, k_last, act_target)
+            n_scanned[s] = 0
+            att_modes[s] = MODE_NADIR
+            changed = True
+        else:
+            row = obs_rows[s, a]
+            if row < 0:
+                _start_row(s, k, _MASKED, k + 1, kind, k_start, k_end, k_open, k_last, act_target)
+                f = counts[1]
+                fail_f[f, 0] = t
+                fail_i[f, 0] = s
+                fail_i[f, 1] = -1
+                fail_i[f, 2] = _MASKED_CODE
+                counts[1] = f + 1
+            else:
+                target = w_target[row]
+                k_first = max(k + 1, int(math.ceil(w_t_open[row] / tc - 1e-9)))
+                k_final = int(math.floor(w_t_close[row] / tc + 1e-9))
+                _start_row(s, k, _IMAGE, k_final + 1, kind, k_start, k_end, k_open, k_last, act_target)
+                act_target[s] = target
+                k_open[s] = k_first
+                k_last[s] = k_final
+                att_modes[s] = MODE_TARGET
+                for c in range(3):
+                    att_target_ecef[s, c] = tgt_ecef[target, c]
+                changed = True
+        d = counts[0]
+        dec_f[d, 0] = t
+        dec_i[d, 0] = s
+        dec_i[d, 1] = a
+        dec_i[d, 2] = target
+        counts[0] = d + 1
+    return changed

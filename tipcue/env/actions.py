@@ -82,12 +82,8 @@ class ActionTable:
 
     # ------------------------------------------------------------------ starting and ending
     def _start(self, s: int, k: int, kind: ActionKind, k_end: int) -> None:
-        self.kind[s] = kind
-        self.k_start[s] = k
-        self.k_end[s] = k_end
-        self.k_open[s] = NEVER
-        self.k_last[s] = -1
-        self.target[s] = -1
+        _start_row(int(s), int(k), int(kind), int(k_end), self.kind, self.k_start, self.k_end, self.k_open, self.k_last,
+                   self.target)  # fmt: skip
 
     def start_scan(self, s: int, k: int) -> None:
         self._start(s, k, _SCAN, k + self.scan.duration_k)
@@ -179,6 +175,18 @@ class ActionTable:
         p = self.scan
         return _plan_advance(self.kind, self.k_start, self.k_end, self.k_open, self.k_last, k, k_cap, p.warmup_k,
                              p.active_k, never, stop_from)  # fmt: skip
+
+
+@numba.njit(cache=True, nogil=True)
+def _start_row(s, k, kind_s, k_end_s, kind, k_start, k_end, k_open, k_last, target):
+    """Row ``s`` starts an action of kind ``kind_s`` at ``k`` that ends at ``k_end_s`` at the latest
+    (an image action then sets its target and window)."""
+    kind[s] = kind_s
+    k_start[s] = k
+    k_end[s] = k_end_s
+    k_open[s] = NEVER
+    k_last[s] = -1
+    target[s] = -1
 
 
 @numba.njit(cache=True, nogil=True)

@@ -229,28 +229,31 @@ class TipCueSimulation:
         Also fixes which window each of their image actions refers to (until they next observe).
         """
         t = self.t_s
+        sats = np.asarray(sats, dtype=np.intp)
         if self._oracle:
             self._oracle_reveal()
             for s in sats.tolist():
                 self._oracle_list(s)
-        # counts: every upcoming target, not only the first N (plus observation)
-        rows, counts = self.upcoming.first_rows(sats, t, self.n_obs)
-        self._obs_rows[sats] = rows
-        valid = rows >= 0
-        w = self.windows
-        r, v = self.ephemeris.at(t)
+        # The Table 1 part, the masks, each slot's window row and every list's length (counts: every
+        # upcoming target, not only the first N; the plus observation's) in one compiled call.
+        m = sats.size
+        obs = np.zeros((m, self.layout.size), dtype=np.float32)
+        mask = np.empty((m, self.n_obs + 1), dtype=np.int8)
+        rows = np.empty((m, self.n_obs), dtype=np.intp)
+        counts = np.empty(m, dtype=np.intp)
+        w, att = self.windows, self.attitude
         theta = self.theta0_rad + OMEGA_EARTH_RAD_S * t
-        dcm_NB, omega_BN_B = self.attitude.body_frames(sats)
-        obs = build_observations(
-            self.layout, t, theta, r[sats], v[sats], dcm_NB, omega_BN_B, rows, w.target, w.t_open_s, w.t_close_s,
-            self.targets.r_ecef_m, self.targets.priority,
+        _instants.observe_into(
+            obs, mask, rows, counts, sats, t, theta, self.ephemeris.grid, self.ephemeris.step_s, att.data.qpos,
+            att.data.qvel, self.upcoming.kernel_arrays(), w.target, w.t_open_s, w.t_close_s, self.targets.r_ecef_m,
+            self.targets.priority,
         )  # fmt: skip
+        self._obs_rows[sats] = rows
         if self.layout.plus:
-            # Each slot's target (padded slots: any valid index, masked out below).
+            valid = rows >= 0
+            # Each slot's target (padded slots: any valid index, masked out).
             tgt = w.target[np.where(valid, rows, 0)] if w.n_windows else np.zeros(rows.shape, dtype=np.intp)
             self._fill_plus(obs, sats, counts, tgt, valid, t)
-        mask = np.ones((sats.size, self.n_obs + 1), dtype=np.int8)
-        mask[:, : self.n_obs] = valid
         return obs, mask
 
     def _fill_plus(self, obs, sats, counts, tgt, valid, t) -> None:
@@ -311,27 +314,29 @@ class TipCueSimulation:
     # ------------------------------------------------------------------ actions
     def apply(self, sat: int, action: int) -> None:
         """Start ``action`` for deciding satellite ``sat`` at the current instant."""
-        k, t = self.k, self.t_s
-        self.deciding[sat] = False
-        self.last_decision_k[sat] = k
-        if action == self.n_obs:
-            self.actions.start_scan(sat, k)
-            self.attitude.point_nadir(sat)
-            self.log.decision(t, sat, action, -1)
-            return
-        row = self._obs_rows[sat, action]
-        if row < 0:
-            self.actions.start_masked(sat, k)
-            self.log.decision(t, sat, action, -1)
-            self.log.failure(t, sat, -1, FAILED_MASKED)
-            return
-        tc = self.control_period_s
-        target = int(self.windows.target[row])
-        k_open = max(k + 1, int(math.ceil(self.windows.t_open_s[row] / tc - 1e-9)))
-        k_last = int(math.floor(self.windows.t_close_s[row] / tc + 1e-9))
-        self.actions.start_image(sat, k, target, k_open, k_last)
-        self.attitude.point_at(sat, self.targets.r_ecef_m[target])
-        self.log.decision(t, sat, action, target)
+        self.apply_actions(np.array([sat], dtype=np.intp), np.array([action], dtype=np.int64))
+
+    def apply_actions(self, sats: np.ndarray, actions: np.ndarray) -> None:
+        """Start ``actions [M]`` (checked: ints in [0, N]) for deciding satellites ``sats [M]`` (intp,
+        ascending) at the current instant, in one compiled call (:func:`_instants.start_actions`)."""
+        m = sats.size
+        decisions, failures = self.log.rows["decisions"], self.log.rows["failures"]
+        decisions.reserve(m)
+        failures.reserve(m)
+        counts = np.empty(2, dtype=np.int64)
+        counts[0] = decisions.n
+        counts[1] = failures.n
+        acts, w = self.actions, self.windows
+        modes, target_ecef = self.attitude.pointing_arrays()
+        changed = _instants.start_actions(
+            sats, actions, self.k, self.control_period_s, self.scan_phases.duration_k, self._obs_rows, w.target,
+            w.t_open_s, w.t_close_s, self.targets.r_ecef_m, acts.kind, acts.k_start, acts.k_end, acts.k_open,
+            acts.k_last, acts.target, acts.n_scanned, self.deciding, self.last_decision_k, modes, target_ecef,
+            decisions.floats, decisions.ints, failures.floats, failures.ints, counts,
+        )  # fmt: skip
+        decisions.n, failures.n = int(counts[0]), int(counts[1])
+        if changed:
+            self.attitude.pointing_changed()
 
     # ------------------------------------------------------------------ the event loop
     def _next_clock_event(self) -> int:
@@ -380,10 +385,12 @@ class TipCueSimulation:
         p = self.scan_phases
         while True:
             # Fetched at every call: a scan's completion or a broadcast may grow the lists' arrays.
-            up_rows, up_n, up_row_of, up_next_close, win_close = up.held_arrays()
+            up_rows, up_n, up_row_of, up_next_close, _, win_close = up.kernel_arrays()[:6]
             k_clock = self._next_clock_event()
             news_sender, news_target = kn.reserve_news("imaged", 0)
-            counts[:] = (images.n, failures.n, kn.n_pending("imaged"), 0)
+            counts[0] = images.n
+            counts[1] = failures.n
+            counts[2] = kn.n_pending("imaged")
             total_reward[0] = 0.0
             k_in = self.k
             k, status = _instants.run_to_event(
@@ -399,6 +406,8 @@ class TipCueSimulation:
             kn.set_n_pending("imaged", int(counts[_instants.N_NEWS]))
             ledger.total_reward += float(total_reward[0])
             self.attitude.advanced(k - k_in, int(counts[_instants.ATTITUDE_STATUS]))  # raises if it diverged
+            if status == _instants.DECIDE and not self._oracle:
+                return  # nothing else happens at this instant
             if status == _instants.NEED_ROOM:
                 images.reserve(n)
                 failures.reserve(n)

@@ -116,17 +116,18 @@ class TipCueParallelEnv(ParallelEnv):
             raise ValueError(f"actions must be a dict agent -> int, got {type(actions).__name__}")
         for agent in actions:
             self._check_agent(agent)
-        chosen = {}
         n_act = self._action_space.n
-        for s in np.flatnonzero(self.sim.deciding).tolist():
+        deciding = np.flatnonzero(self.sim.deciding)
+        chosen = np.empty(deciding.size, dtype=np.int64)
+        for i, s in enumerate(deciding.tolist()):
             agent = self.possible_agents[s]
             if agent not in actions:
                 raise ValueError(
                     f"agent {agent!r} must decide now (infos[{agent!r}]['needs_action'] is True) but has no action; "
                     f"give an int in [0, {n_act - 1}]"
                 )
-            chosen[s] = _check_action(agent, actions[agent], n_act)
-        rewards = self._advance(chosen)
+            chosen[i] = _check_action(agent, actions[agent], n_act)
+        rewards = self._advance(deciding, chosen)
         sim = self.sim
         obs = self._observations()
         infos = self._infos()
@@ -144,20 +145,20 @@ class TipCueParallelEnv(ParallelEnv):
         if not self.agents:
             raise RuntimeError("the episode is over (or reset() was never called): call reset()")
         sim = self.sim
-        acts = np.asarray(actions)
-        if acts.shape != (sim.n_satellites,) or not np.issubdtype(acts.dtype, np.integer):
+        acts = actions if isinstance(actions, np.ndarray) else np.asarray(actions)
+        if acts.shape != (sim.n_satellites,) or acts.dtype.kind not in "iu":
             raise ValueError(
                 f"actions must be an int array of shape ({sim.n_satellites},) (one per agent, agent order), "
                 f"got {acts.dtype} {acts.shape}"
             )
         n_act = self._action_space.n
         deciding = np.flatnonzero(sim.deciding)
-        chosen = acts[deciding]
-        bad = (chosen < 0) | (chosen >= n_act)
-        if bad.any():
+        chosen = acts[deciding].astype(np.int64, copy=False)
+        if chosen.size and (chosen.min() < 0 or chosen.max() >= n_act):
+            bad = (chosen < 0) | (chosen >= n_act)
             s = int(deciding[np.argmax(bad)])
             _check_action(self.possible_agents[s], acts[s], n_act)  # raises, saying what is allowed
-        rewards = self._advance(dict(zip(deciding.tolist(), chosen.tolist())))
+        rewards = self._advance(deciding, chosen)
         return self._array_step(rewards)
 
     def reset_arrays(self, seed=None) -> "ArrayStep":
@@ -165,12 +166,13 @@ class TipCueParallelEnv(ParallelEnv):
         self.reset(seed=seed)
         return self._array_step(np.zeros(self.sim.n_satellites))
 
-    def _advance(self, chosen: dict) -> np.ndarray:
-        """Start the checked ``chosen`` actions ``{satellite: action}``, simulate until some action
-        ends and refresh the observations of those that must decide; the step's rewards [S]."""
+    def _advance(self, sats: np.ndarray, chosen: np.ndarray) -> np.ndarray:
+        """Start the checked actions ``chosen [M]`` (int64) of the deciding satellites ``sats [M]``,
+        simulate until some action ends and refresh the observations of those that must decide; the
+        step's rewards [S]."""
         sim = self.sim
-        for s, a in chosen.items():
-            sim.apply(s, a)
+        if sats.size:
+            sim.apply_actions(sats, chosen)
         rewards = sim.run()
         fresh = (
             np.arange(sim.n_satellites) if (self.config.observe_all or sim.truncated) else np.flatnonzero(sim.deciding)

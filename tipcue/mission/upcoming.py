@@ -54,22 +54,21 @@ class UpcomingTargets:
         grown[:, :cap] = self._rows
         self._rows = grown
 
-    def _kernel_args(self):
+    def kernel_arrays(self) -> tuple:
+        """``(rows, n, row_of, next_close_s, window_target, window_t_close_s, pair_key, pair_close_s,
+        pair_order, n_targets)``: the lists' arrays and the windows' lookup as the compiled kernels
+        read and update them (this module's; the env's compiled decision path: :func:`remove_held`,
+        :func:`first_rows_into`). A list's growth replaces ``rows``: ask again after any call here."""
         w = self.windows
         return (self._rows, self._n, self._row_of, self._next_close_s, w.target, w.t_close_s, w.pair_key,
                 w.pair_close_s, w.pair_order, w.n_targets)
-
-    def held_arrays(self):
-        """``(rows, n, row_of, next_close_s, window_t_close_s)``: the lists' arrays as the compiled
-        kernels read and update them (:func:`remove_held`; the env's compiled event loop)."""
-        return self._rows, self._n, self._row_of, self._next_close_s, self.windows.t_close_s
 
     def add(self, sat: int, targets: np.ndarray, t_s: float) -> None:
         """Targets that just joined K_sat \\ I_sat (not already held) enter with their next window."""
         targets = np.asarray(targets, dtype=np.intp)
         if targets.size == 0:
             return
-        while need := _add(*self._kernel_args(), int(sat), targets, float(t_s)):
+        while need := _add(*self.kernel_arrays(), int(sat), targets, float(t_s)):
             self._grow(need)
 
     def remove(self, sat: int, targets) -> None:
@@ -81,14 +80,14 @@ class UpcomingTargets:
             return
         targets = np.asarray(targets, dtype=np.intp)
         if targets.size:
-            _remove(*self._kernel_args(), int(sat), targets)
+            _remove(*self.kernel_arrays(), int(sat), targets)
 
     def apply_news(self, imaged_offsets, imaged_targets, known_offsets, known_targets, t_s: float) -> None:
         """A broadcast's news (:meth:`tipcue.mission.Knowledge.broadcast_arrays`), every receiver at
         once: receiver r's heard-imaged targets ``imaged_targets[imaged_offsets[r]:imaged_offsets[r +
         1]]`` leave its list, then its newly known, not imaged ones (``known_*`` alike) enter it."""
         args = (imaged_offsets, imaged_targets, known_offsets, known_targets, float(t_s))
-        while need := _apply_news(*self._kernel_args(), *args):
+        while need := _apply_news(*self.kernel_arrays(), *args):
             self._grow(need)
 
     def first_rows(self, sats: np.ndarray, t_s: float, n: int):
@@ -97,14 +96,14 @@ class UpcomingTargets:
         sats = np.asarray(sats, dtype=np.intp)
         out = np.empty((sats.size, n), dtype=np.intp)
         counts = np.empty(sats.size, dtype=np.intp)
-        _first_rows(*self._kernel_args(), sats, float(t_s), out, counts)
+        first_rows_into(*self.kernel_arrays(), sats, float(t_s), out, counts)
         return out, counts
 
     def rows(self, sat: int, t_s: float) -> np.ndarray:
         """All held window rows of ``sat`` at time ``t_s``, in order of opening (closed ones moved
         on; a copy)."""
         if self._next_close_s[sat] <= t_s:
-            _move_on(*self._kernel_args(), int(sat), float(t_s))
+            _move_on(*self.kernel_arrays(), int(sat), float(t_s))
         return self._rows[sat, : self._n[sat]].copy()
 
 
@@ -167,7 +166,7 @@ def _remove(rows, n, row_of, next_close, win_target, win_close, pair_key, pair_c
 @numba.njit(cache=True, nogil=True)
 def remove_held(rows, n, row_of, next_close, win_close, s, target):
     """Held target ``target`` leaves s's list (compiled callers: the arrays of
-    :meth:`UpcomingTargets.held_arrays`): its row is found by binary search (the list is sorted) and the least close time is looked up again only if that row held it."""
+    :meth:`UpcomingTargets.kernel_arrays`): its row is found by binary search (the list is sorted) and the least close time is looked up again only if that row held it."""
     row = row_of[s, target]
     row_of[s, target] = -1
     m = n[s]
@@ -224,8 +223,9 @@ def _apply_news(rows, n, row_of, next_close, win_target, win_close, pair_key, pa
 
 
 @numba.njit(cache=True, nogil=True)
-def _first_rows(rows, n, row_of, next_close, win_target, win_close, pair_key, pair_close, pair_order, n_targets,
-                sats, t_s, out, counts):  # fmt: skip
+def first_rows_into(rows, n, row_of, next_close, win_target, win_close, pair_key, pair_close, pair_order, n_targets,
+                    sats, t_s, out, counts):  # fmt: skip
+    """:meth:`UpcomingTargets.first_rows` into ``out [M, n]`` and ``counts [M]`` (closed ones moved on)."""
     for i in range(sats.size):
         s = sats[i]
         if next_close[s] <= t_s:
