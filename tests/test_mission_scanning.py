@@ -83,6 +83,31 @@ def _brute_force_seen(r_ecef, t, u, appear, radius_m):
     return d, np.flatnonzero(np.any((d <= radius_m) & (appear[None] <= t[:, None]), axis=0))
 
 
+@pytest.mark.parametrize("radius_m", [500e3, 1200e3])
+def test_scan_in_a_z_band_reveals_what_the_full_pass_and_brute_force_see(radius_m):
+    """The env's path (``ZIndex``: only targets in the scan's band of z are tested) over 90 s scans
+    all around a polar orbit (equator to pole, where the band is widest in latitude)."""
+    from tipcue.mission.geometry import ground_radius_to_central_angle_rad
+    from tipcue.mission.scanning import ZIndex, scanned_targets_unchecked
+
+    c = orbit.ring(1, inclination_deg=97.0)
+    eph = orbit.Ephemeris.compute(*c.initial_state_eci(), duration_s=6000.0)
+    u = mission.uniform_unit_vectors(np.random.default_rng(4), 30000)
+    appear = np.random.default_rng(5).uniform(0.0, 6000.0, u.shape[0])
+    lam = float(ground_radius_to_central_angle_rad(radius_m))
+    index = ZIndex(u)
+    total = 0
+    for t0 in np.arange(0.0, 5800.0, 400.0):
+        t = t0 + np.arange(90.0)
+        r_eci, _ = eph.at_time_major(t)
+        r_ecef = orbit.eci_to_ecef(r_eci[:, 0], 0.4 + OMEGA_EARTH_RAD_S * t)
+        got = scanned_targets_unchecked(u, appear, r_ecef, t, lam, index)
+        np.testing.assert_array_equal(got, scanned_targets_unchecked(u, appear, r_ecef, t, lam))
+        np.testing.assert_array_equal(got, _brute_force_seen(r_ecef, t, u, appear, radius_m)[1])
+        total += got.size
+    assert total > 300  # not vacuous
+
+
 @pytest.mark.parametrize("radius_m", [500e3, 435e3, 1200e3])
 def test_scan_reveals_exactly_what_a_brute_force_check_sees(scan_case, radius_m):
     r_ecef, t, u, appear = scan_case

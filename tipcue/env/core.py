@@ -44,7 +44,7 @@ import numpy as np
 from ..attitude import NEVER_STEP, AttitudeConfig, AttitudeSim, dcm_to_mrp, random_initial_state
 from ..mission import Knowledge, RewardLedger, compute_access_windows, sample_targets
 from ..mission.geometry import ground_radius_to_central_angle_rad
-from ..mission.scanning import scanned_targets_unchecked
+from ..mission.scanning import ZIndex, scanned_targets_unchecked
 from ..mission.upcoming import UpcomingTargets
 from ..orbit import Ephemeris, earth_rotation_angle_rad, random_epoch_utc
 from ..orbit.constants import OMEGA_EARTH_RAD_S, R_EARTH_M
@@ -152,6 +152,7 @@ class TipCueSimulation:
             float(cfg.target_rate_per_hour) if cfg.target_rate_per_hour is not None else float(rate_rng.uniform(lo, hi))
         )
         self.targets = sample_targets(target_rng, self.rate_per_hour, self.episode_s)
+        self._target_z_index = ZIndex(self.targets.u_ecef)
         self.windows = compute_access_windows(
             self.ephemeris,
             self.theta0_rad,
@@ -195,6 +196,11 @@ class TipCueSimulation:
         self._n_listed = np.zeros(n, dtype=np.intp)
         if self._oracle:
             self._oracle_reveal()
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        if "targets" in state and "_target_z_index" not in state:  # saved by tipcue before the z index
+            self._target_z_index = ZIndex(self.targets.u_ecef)
 
     @property
     def t_s(self) -> float:
@@ -422,7 +428,7 @@ class TipCueSimulation:
         k, t = self.k, self.t_s
         if self._oracle:
             self._oracle_reveal()
-        done = np.flatnonzero(flags & SCAN_ENDS)
+        done = (flags & SCAN_ENDS).nonzero()[0]
         if done.size:
             for s in done.tolist():
                 self._complete_scan(s)
@@ -544,13 +550,13 @@ class TipCueSimulation:
         revealed = np.zeros(0, dtype=np.intp)
         if ks.size:
             t_seen = ks * self.control_period_s
-            r_eci, _ = self.ephemeris.at_time_major(t_seen)
+            r_eci, _ = self.ephemeris.states_at(t_seen, np.full(ks.size, s))  # [3, K]
             theta = self.theta0_rad + OMEGA_EARTH_RAD_S * t_seen
-            r_ecef = eci_to_ecef(r_eci[:, s], theta)
-            n_appeared = int(self.targets.n_appeared_by(t_seen[-1]))  # t_seen increases
+            r_ecef = eci_to_ecef(r_eci.T, theta)
+            # Every target (those not appeared by an instant do not count there), the z band's only.
             revealed = scanned_targets_unchecked(
-                self.targets.u_ecef[:n_appeared], self.targets.appear_time_s[:n_appeared], r_ecef, t_seen,
-                self._scan_radius_rad,
+                self.targets.u_ecef, self.targets.appear_time_s, r_ecef, t_seen, self._scan_radius_rad,
+                self._target_z_index,
             )
         if self.layout.plus:
             self.last_scan_end_s[s] = t

@@ -107,7 +107,7 @@ def _play_arrays(env, policy: Policy, seed, stop_at_t_s) -> EpisodePlay:
     while env.agents:
         if stop_at_t_s is not None and t_s >= stop_at_t_s:
             break
-        need = np.flatnonzero(out.needs_action)
+        need = out.needs_action.nonzero()[0]
         if need.size:
             acts = np.asarray(policy(out.observation[need], {"action_mask": out.action_mask[need]}))
             _check_batch(acts, need.size)

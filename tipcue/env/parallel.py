@@ -117,7 +117,7 @@ class TipCueParallelEnv(ParallelEnv):
         for agent in actions:
             self._check_agent(agent)
         n_act = self._action_space.n
-        deciding = np.flatnonzero(self.sim.deciding)
+        deciding = self.sim.deciding.nonzero()[0]
         chosen = np.empty(deciding.size, dtype=np.int64)
         for i, s in enumerate(deciding.tolist()):
             agent = self.possible_agents[s]
@@ -152,7 +152,7 @@ class TipCueParallelEnv(ParallelEnv):
                 f"got {acts.dtype} {acts.shape}"
             )
         n_act = self._action_space.n
-        deciding = np.flatnonzero(sim.deciding)
+        deciding = sim.deciding.nonzero()[0]
         chosen = acts[deciding].astype(np.int64, copy=False)
         if chosen.size and (chosen.min() < 0 or chosen.max() >= n_act):
             bad = (chosen < 0) | (chosen >= n_act)
@@ -175,7 +175,7 @@ class TipCueParallelEnv(ParallelEnv):
             sim.apply_actions(sats, chosen)
         rewards = sim.run()
         fresh = (
-            np.arange(sim.n_satellites) if (self.config.observe_all or sim.truncated) else np.flatnonzero(sim.deciding)
+            np.arange(sim.n_satellites) if (self.config.observe_all or sim.truncated) else sim.deciding.nonzero()[0]
         )
         if fresh.size:
             # New buffers each step: observations already handed out must not change under the user.

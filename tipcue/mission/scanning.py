@@ -80,17 +80,36 @@ def scanned_targets(
     return scanned_targets_unchecked(target_tree.data, appear, r, t, float(ground_radius_to_central_angle_rad(ground_radius_m)))
 
 
-def scanned_targets_unchecked(u_ecef, appear_time_s, r_sat_ecef_m, t_s, central_angle_rad_max: float) -> np.ndarray:
+class ZIndex:
+    """The targets ordered by their unit vector's z component (``order [T]``, ``z [T]`` ascending):
+    a scan's candidates lie in a band of z around its ground track (``|dz| <= chord``), found by
+    binary search instead of testing every target (:func:`scanned_targets_unchecked`)."""
+
+    def __init__(self, u_ecef: np.ndarray):
+        self.order = np.argsort(u_ecef[:, 2], kind="stable").astype(np.intp)
+        self.z = np.ascontiguousarray(u_ecef[self.order, 2])
+
+
+def scanned_targets_unchecked(u_ecef, appear_time_s, r_sat_ecef_m, t_s, central_angle_rad_max: float,
+                              z_index: ZIndex | None = None) -> np.ndarray:  # fmt: skip
     """:func:`scanned_targets` without argument checks, for the environment's per-scan path: the
     target unit vectors ``u_ecef [T, 3]`` (any subset of the targets: the result indexes it), the
-    radius as a central angle; the other arguments valid as there (at least one instant)."""
+    radius as a central angle; the other arguments valid as there (at least one instant). With
+    ``z_index`` (a :class:`ZIndex` of ``u_ecef``) only the targets in the scan's band of z are tested:
+    the same result."""
     lam = central_angle_rad_max
     p = r_sat_ecef_m / np.linalg.norm(r_sat_ecef_m, axis=1)[:, None]
     # A chord 1e-9 (relative) inside the circle's decides a pair at once (seen: the rounding of
     # the squared chord of unit vectors and of the exact angle is ~1e-15); a chord 1e-9 outside it
     # bounds the candidates. Pairs in between (about none) take the exact great-circle test.
     chord = float(chord_from_central_angle(lam))
-    sure, j, k = _scan_pairs(u_ecef, appear_time_s, p, t_s, chord * (1.0 - 1e-9), chord * (1.0 + 1e-9))
+    if z_index is None:
+        candidates = np.arange(u_ecef.shape[0], dtype=np.intp)
+        sure, j, k = _scan_pairs(u_ecef, appear_time_s, p, t_s, chord * (1.0 - 1e-9), chord * (1.0 + 1e-9),
+                                 candidates)  # fmt: skip
+    else:
+        sure, j, k = _scan_pairs_in_band(u_ecef, appear_time_s, p, t_s, chord * (1.0 - 1e-9),
+                                         chord * (1.0 + 1e-9), z_index.z, z_index.order)  # fmt: skip
     if j.size == 0:
         return sure
     seen = (central_angle_rad(u_ecef[j], p[k]) <= lam) & (appear_time_s[j] <= t_s[k])
@@ -98,14 +117,9 @@ def scanned_targets_unchecked(u_ecef, appear_time_s, r_sat_ecef_m, t_s, central_
 
 
 @numba.njit(cache=True, nogil=True)
-def _scan_pairs(u, appear, p, t, chord_in, chord_out):
-    """Over the pairs (j, k) with ``appear[j] <= t[k]``: the targets ``j`` (ascending) with a pair
-    ``|u_j - p_k| <= chord_in``, and the other pairs with ``|u_j - p_k| <= chord_out`` (to be
-    decided exactly). One pass over the targets tests them against the cap around the middle instant's point that holds
-    every instant's circle (the triangle inequality of chords: radius ``chord_out + max_k |p_mid -
-    p_k|``), then the few inside against each instant: a scan's instants are a short arc of the
-    ground track, so the cap holds a small fraction of the targets (the KD-tree this replaces cost
-    more to query than this pass over all of them)."""
+def _cap(p, t, chord_out):
+    """The middle instant, the cap's chord radius around its point that holds every instant's
+    circle, and the last instant's time."""
     n_k = p.shape[0]
     mid = n_k // 2
     spread = 0.0
@@ -113,14 +127,40 @@ def _scan_pairs(u, appear, p, t, chord_in, chord_out):
     for k in range(n_k):
         spread = max(spread, math.sqrt(_chord2(p, k, p, mid)))
         t_max = max(t_max, t[k])
-    cap = (chord_out + spread) * (1.0 + 1e-9)
+    return mid, (chord_out + spread) * (1.0 + 1e-9), t_max
+
+
+@numba.njit(cache=True, nogil=True)
+def _scan_pairs_in_band(u, appear, p, t, chord_in, chord_out, z_sorted, z_order):
+    """:func:`_scan_pairs` over the targets whose z lies within the cap's chord of the middle
+    point's (a chord bounds the difference of any coordinate), the results in ascending order."""
+    mid, cap, _ = _cap(p, t, chord_out)
+    band = cap * (1.0 + 1e-9) + 1e-12
+    lo = np.searchsorted(z_sorted, p[mid, 2] - band, side="left")
+    hi = np.searchsorted(z_sorted, p[mid, 2] + band, side="right")
+    sure, maybe_j, maybe_k = _scan_pairs(u, appear, p, t, chord_in, chord_out, z_order[lo:hi])
+    return np.sort(sure), maybe_j, maybe_k
+
+
+@numba.njit(cache=True, nogil=True)
+def _scan_pairs(u, appear, p, t, chord_in, chord_out, candidates):
+    """Over the pairs (j, k) of targets ``j`` in ``candidates`` with ``appear[j] <= t[k]``: the
+    targets ``j`` (in the candidates' order) with a pair
+    ``|u_j - p_k| <= chord_in``, and the other pairs with ``|u_j - p_k| <= chord_out`` (to be
+    decided exactly). One pass over the targets tests them against the cap around the middle instant's point that holds
+    every instant's circle (the triangle inequality of chords: radius ``chord_out + max_k |p_mid -
+    p_k|``), then the few inside against each instant: a scan's instants are a short arc of the
+    ground track, so the cap holds a small fraction of the targets (the KD-tree this replaces cost
+    more to query than this pass over all of them)."""
+    n_k = p.shape[0]
+    mid, cap, t_max = _cap(p, t, chord_out)
     cap2, in2, out2 = cap * cap, chord_in * chord_in, chord_out * chord_out
-    sure = np.empty(u.shape[0], dtype=np.intp)
+    sure = np.empty(candidates.size, dtype=np.intp)
     n_sure = 0
     maybe_j = np.empty(16, dtype=np.intp)
     maybe_k = np.empty(16, dtype=np.intp)
     n_maybe = 0
-    for j in range(u.shape[0]):
+    for j in candidates:
         if appear[j] > t_max:
             continue
         if _chord2(u, j, p, mid) > cap2:
