@@ -158,9 +158,32 @@ def _add(rows, n, row_of, next_close, win_target, win_close, pair_key, pair_clos
 @numba.njit(cache=True, nogil=True)
 def _remove(rows, n, row_of, next_close, win_target, win_close, pair_key, pair_close, pair_order, n_targets, s,
             targets):  # fmt: skip
+    """The held ones of ``targets`` leave s's list: one pass over the list (not one shift of it per
+    target, as :func:`remove_held` does), the least close time looked up once."""
+    gone = np.empty(targets.size, dtype=np.intp)
+    m = 0
     for q in range(targets.size):
-        if row_of[s, targets[q]] >= 0:
-            remove_held(rows, n, row_of, next_close, win_close, s, targets[q])
+        row = row_of[s, targets[q]]
+        if row >= 0:
+            row_of[s, targets[q]] = -1
+            gone[m] = row
+            m += 1
+    if m == 0:
+        return
+    gone = np.sort(gone[:m])
+    kept = i_gone = 0
+    least_gone = np.inf
+    for i in range(n[s]):
+        row = rows[s, i]
+        if i_gone < m and row == gone[i_gone]:
+            i_gone += 1
+            least_gone = min(least_gone, win_close[row])
+        else:
+            rows[s, kept] = row
+            kept += 1
+    n[s] = kept
+    if least_gone == next_close[s]:
+        next_close[s] = _least_close(rows, n, win_close, s)
 
 
 @numba.njit(cache=True, nogil=True)
@@ -171,7 +194,8 @@ def remove_held(rows, n, row_of, next_close, win_close, s, target):
     row_of[s, target] = -1
     m = n[s]
     i = np.searchsorted(rows[s, :m], row)
-    rows[s, i : m - 1] = rows[s, i + 1 : m].copy()
+    for q in range(i, m - 1):  # shift the tail left (in place: each entry moves to a read one)
+        rows[s, q] = rows[s, q + 1]
     n[s] = m - 1
     if win_close[row] == next_close[s]:
         next_close[s] = _least_close(rows, n, win_close, s)
