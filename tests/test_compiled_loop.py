@@ -91,3 +91,21 @@ def test_event_log_rows_tables_and_old_saved_layout():
     restored.__setstate__(state)
     for name in ("decisions", "images", "failures", "scans"):
         assert getattr(restored, name) == getattr(log, name) == getattr(loaded, name)
+
+
+def test_scan_ground_track_is_the_ephemeris_rotated_to_earth_fixed():
+    from tipcue.env import _instants
+    from tipcue.orbit import eci_to_ecef
+    from tipcue.orbit.constants import OMEGA_EARTH_RAD_S
+
+    env = tipcue.parallel_env(constellation="ring", n_satellites=4, target_rate_per_hour=100.0, episode_orbits=1.0)
+    env.reset(seed=3)
+    sim = env.sim
+    eph = sim.ephemeris
+    t = np.sort(np.random.default_rng(1).uniform(0.0, eph.duration_s, 500))
+    for s in range(4):
+        r_eci, _ = eph.states_at(t, np.full(t.size, s))
+        want = eci_to_ecef(r_eci.T, sim.theta0_rad + OMEGA_EARTH_RAD_S * t)
+        got = np.empty((t.size, 3))
+        _instants.scan_ground_track(eph.grid, eph.step_s, t, s, sim.theta0_rad, got)
+        np.testing.assert_allclose(got, want, rtol=0.0, atol=1e-6)  # metres; bit for bit where libm is numpy's

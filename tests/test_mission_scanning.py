@@ -95,7 +95,7 @@ def test_scan_in_a_z_band_reveals_what_the_full_pass_and_brute_force_see(radius_
     u = mission.uniform_unit_vectors(np.random.default_rng(4), 30000)
     appear = np.random.default_rng(5).uniform(0.0, 6000.0, u.shape[0])
     lam = float(ground_radius_to_central_angle_rad(radius_m))
-    index = ZIndex(u)
+    index = ZIndex(u, appear)
     total = 0
     for t0 in np.arange(0.0, 5800.0, 400.0):
         t = t0 + np.arange(90.0)

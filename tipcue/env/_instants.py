@@ -1,6 +1,7 @@
 """The compiled decision path: the deciding satellites' new actions (:func:`start_actions`), the
 event loop between two decisions (advances and the instants' images, closed windows and masked ends
-in one call, :func:`run_to_event`) and the deciding satellites' observations (:func:`observe_into`).
+in one call, :func:`run_to_event`), a completed scan's ground track (:func:`scan_ground_track`) and
+the deciding satellites' observations (:func:`observe_into`).
 
 :meth:`tipcue.env.core.TipCueSimulation.run` calls it with the mission's flat arrays (the action
 table, the attitude loop's state, the ledger, the known and imaged sets and their pending news, the
@@ -41,7 +42,8 @@ from ..attitude._kernels import (
     body_frames,
 )
 from ..mission.upcoming import first_rows_into, remove_held
-from ..orbit._compiled import states_at_times
+from ..orbit._compiled import hermite_state, hermite_weights, states_at_times
+from ..orbit.constants import OMEGA_EARTH_RAD_S
 from .actions import (
     _IDLE,
     _IMAGE,
@@ -137,12 +139,13 @@ def _take_images(t, flags, kind, k_end, act_target, deciding, priority, first_im
 
 @numba.njit(cache=True, nogil=True)
 def run_to_event(k, k_clock, tc, warmup_k, active_k, scan_tol_mrp, kind, k_start, k_end, k_open, k_last, act_target,
-                 scanned_k, n_scanned, attitude, deciding, flags, stop_from, priority, first_image_time_s,
+                 scanned_k, n_scanned, attitude, rec_scratch, deciding, flags, stop_from, priority, first_image_time_s,
                  image_count, total_reward, known, imaged, news_sender, news_target, up_rows, up_n, up_row_of,
                  up_next_close, win_close, first_imager, rewards, img_f, img_i, fail_f, fail_i, counts):  # fmt: skip
     """Advance from instant ``k`` (handled) and handle the instants reached until an event (see the
     module's docstring); returns ``(k, status)``. ``attitude`` is
-    :meth:`tipcue.attitude.AttitudeSim.compiled_loop_arguments`; ``counts`` (int64 [4]) the
+    :meth:`tipcue.attitude.AttitudeSim.compiled_loop_arguments`; ``rec_scratch [R, S, N_REC]`` room
+    for the attitude record of advances up to ``R - 1`` steps; ``counts`` (int64 [4]) the
     buffers' fill counts in and out; ``flags [S]`` holds the last instant's action bits."""
     (fn_addr, m_addr, d_addr, n_sub, qpos, qvel, ctrl, t0, k_att0, att_tc, theta0, eph, eph_h, modes, target_ecef,
      hold_sigma, z, z_new, out, params) = attitude  # fmt: skip
@@ -162,7 +165,13 @@ def run_to_event(k, k_clock, tc, warmup_k, active_k, scan_tol_mrp, kind, k_start
         for s in range(n_sat):
             if stop_from[s] != NEVER_STEP:
                 mode = 1
-        rec = np.zeros((n + 1, n_sat, N_REC)) if record else no_rec
+        # Only the rows the attitude loop reaches are written and read: the scratch rows if enough.
+        if not record:
+            rec = no_rec
+        elif n + 1 <= rec_scratch.shape[0]:
+            rec = rec_scratch[: n + 1]
+        else:
+            rec = np.empty((n + 1, n_sat, N_REC))
         steps, status = advance_loop(fn_addr, m_addr, d_addr, n_sub, qpos, qvel, ctrl, t0, k_att0 + (k - k_in), att_tc,
                                      theta0, eph, eph_h, n, modes, target_ecef, hold_sigma, z, z_new, out, params,
                                      stop_from, mode, rec)  # fmt: skip
@@ -298,3 +307,22 @@ def start_actions(sats, actions, k, tc, scan_duration_k, obs_rows, w_target, w_t
         dec_i[d, 2] = target
         counts[0] = d + 1
     return changed
+
+
+@numba.njit(cache=True, nogil=True)
+def scan_ground_track(eph_grid, eph_step_s, t_s, sat, theta0, r_ecef_out):
+    """Satellite ``sat``'s position at the times ``t_s [K]`` in the Earth-fixed frame, into
+    ``r_ecef_out [K, 3]``: the ephemeris' interpolant (:meth:`Ephemeris.states_at`'s, per instant)
+    rotated by the Earth angle ``theta0 + omega_E t`` (:func:`tipcue.orbit.eci_to_ecef`'s rotation)."""
+    w = np.empty(12)
+    rv = np.empty(6)
+    n_grid = eph_grid.shape[1]
+    for i in range(t_s.size):
+        kg = hermite_weights(eph_step_s, n_grid, t_s[i], w)
+        hermite_state(eph_grid, eph_step_s, kg, w, sat, rv)
+        th = theta0 + OMEGA_EARTH_RAD_S * t_s[i]
+        c = math.cos(th)
+        sn = math.sin(th)
+        r_ecef_out[i, 0] = c * rv[0] + sn * rv[1]
+        r_ecef_out[i, 1] = -sn * rv[0] + c * rv[1]
+        r_ecef_out[i, 2] = rv[2]

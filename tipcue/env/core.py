@@ -42,6 +42,7 @@ import math
 import numpy as np
 
 from ..attitude import NEVER_STEP, AttitudeConfig, AttitudeSim, dcm_to_mrp, random_initial_state
+from ..attitude._kernels import N_REC
 from ..mission import Knowledge, RewardLedger, compute_access_windows, sample_targets
 from ..mission.geometry import ground_radius_to_central_angle_rad
 from ..mission.scanning import ZIndex, scanned_targets_unchecked
@@ -152,7 +153,7 @@ class TipCueSimulation:
             float(cfg.target_rate_per_hour) if cfg.target_rate_per_hour is not None else float(rate_rng.uniform(lo, hi))
         )
         self.targets = sample_targets(target_rng, self.rate_per_hour, self.episode_s)
-        self._target_z_index = ZIndex(self.targets.u_ecef)
+        self._target_z_index = ZIndex(self.targets.u_ecef, self.targets.appear_time_s)
         self.windows = compute_access_windows(
             self.ephemeris,
             self.theta0_rad,
@@ -197,10 +198,15 @@ class TipCueSimulation:
         if self._oracle:
             self._oracle_reveal()
 
+    def __getstate__(self) -> dict:
+        state = dict(self.__dict__)
+        state.pop("_rec_scratch_buffer", None)  # scratch space, made again when needed
+        return state
+
     def __setstate__(self, state: dict) -> None:
         self.__dict__.update(state)
         if "targets" in state and "_target_z_index" not in state:  # saved by tipcue before the z index
-            self._target_z_index = ZIndex(self.targets.u_ecef)
+            self._target_z_index = ZIndex(self.targets.u_ecef, self.targets.appear_time_s)
 
     @property
     def t_s(self) -> float:
@@ -402,7 +408,8 @@ class TipCueSimulation:
             k, status = _instants.run_to_event(
                 k_in, k_clock, self.control_period_s, p.warmup_k, p.active_k, self._scan_tol_mrp, acts.kind,
                 acts.k_start, acts.k_end, acts.k_open, acts.k_last, acts.target, acts._scanned_k, acts.n_scanned,
-                self.attitude.compiled_loop_arguments(k_clock - k_in), self.deciding, flags, stop_from,
+                self.attitude.compiled_loop_arguments(k_clock - k_in), self._rec_scratch(), self.deciding, flags,
+                stop_from,
                 ledger.priority, ledger.first_image_time_s, ledger.image_count, total_reward, kn.known, kn.imaged,
                 news_sender, news_target, up_rows, up_n, up_row_of, up_next_close, win_close, self.first_imager,
                 rewards, images.floats, images.ints, failures.floats, failures.ints, counts,
@@ -421,6 +428,15 @@ class TipCueSimulation:
                 continue
             if self._finish_instant(flags):
                 return
+
+    def _rec_scratch(self) -> np.ndarray:
+        """The compiled loop's room for the attitude record of one advance (a scan's length: longer
+        advances, rare, allocate their own), made once per simulation."""
+        scratch = self.__dict__.get("_rec_scratch_buffer")
+        if scratch is None:
+            rows = max(self.scan_phases.duration_k, self._k_comm) + 1
+            scratch = self._rec_scratch_buffer = np.empty((rows, self.n_satellites, N_REC))
+        return scratch
 
     def _finish_instant(self, flags: np.ndarray) -> bool:
         """The rest of an instant the compiled loop handled up to its scan completions: those, then
@@ -550,9 +566,8 @@ class TipCueSimulation:
         revealed = np.zeros(0, dtype=np.intp)
         if ks.size:
             t_seen = ks * self.control_period_s
-            r_eci, _ = self.ephemeris.states_at(t_seen, np.full(ks.size, s))  # [3, K]
-            theta = self.theta0_rad + OMEGA_EARTH_RAD_S * t_seen
-            r_ecef = eci_to_ecef(r_eci.T, theta)
+            r_ecef = np.empty((ks.size, 3))
+            _instants.scan_ground_track(self.ephemeris.grid, self.ephemeris.step_s, t_seen, s, self.theta0_rad, r_ecef)
             # Every target (those not appeared by an instant do not count there), the z band's only.
             revealed = scanned_targets_unchecked(
                 self.targets.u_ecef, self.targets.appear_time_s, r_ecef, t_seen, self._scan_radius_rad,

@@ -129,10 +129,15 @@ class Knowledge:
         self._n_pending[kind] = n + k
 
     def learn_scanned(self, sat: int, targets: np.ndarray) -> np.ndarray:
-        """Add scanned ``targets`` to K_sat at once; returns those that were new to it (queued for broadcast)."""
-        targets = np.unique(np.asarray(targets, dtype=np.intp))
-        new = targets[~self.known[sat, targets]]
-        self.known[sat, new] = True
+        """Add scanned ``targets`` to K_sat at once; returns those that were new to it (ascending,
+        queued for broadcast)."""
+        targets = np.asarray(targets, dtype=np.intp)
+        new = np.empty(targets.size, dtype=np.intp)
+        m = _learn_ascending(self.known, int(sat), targets, new)  # the env's scans: ascending already
+        if m < 0:  # not strictly ascending: sorted and deduplicated first
+            targets = np.unique(targets)
+            m = _learn_ascending(self.known, int(sat), targets, new)
+        new = new[:m]
         if new.size:
             self._queue("known", sat, new)
         return new
@@ -215,6 +220,23 @@ class Knowledge:
         n = self.n_satellites
         return ([known[known_off[r] : known_off[r + 1]] for r in range(n)],
                 [imaged[imaged_off[r] : imaged_off[r + 1]] for r in range(n)])
+
+
+@numba.njit(cache=True, nogil=True)
+def _learn_ascending(known, sat, targets, new):
+    """``targets`` (strictly ascending, else -1 and nothing changed) join K_sat; the ones new to it
+    into ``new[:m]``, returns ``m``."""
+    for i in range(1, targets.size):
+        if targets[i] <= targets[i - 1]:
+            return -1
+    m = 0
+    for i in range(targets.size):
+        j = targets[i]
+        if not known[sat, j]:
+            known[sat, j] = True
+            new[m] = j
+            m += 1
+    return m
 
 
 @numba.njit(cache=True, nogil=True)

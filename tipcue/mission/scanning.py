@@ -26,6 +26,8 @@ from .geometry import chord_from_central_angle, ground_radius_to_central_angle_r
 
 #: Default scan field of regard: 500 km ground radius around the sub-satellite point (the paper).
 DEFAULT_SCAN_RADIUS_M = 500e3
+#: Instants per group of the coverage pass's second filter (:func:`_scan_pairs`).
+_GROUP = 8
 
 
 def scanned_targets(
@@ -81,13 +83,16 @@ def scanned_targets(
 
 
 class ZIndex:
-    """The targets ordered by their unit vector's z component (``order [T]``, ``z [T]`` ascending):
-    a scan's candidates lie in a band of z around its ground track (``|dz| <= chord``), found by
-    binary search instead of testing every target (:func:`scanned_targets_unchecked`)."""
+    """The targets ordered by their unit vector's z component: ``order [T]`` (target indices),
+    ``z [T]`` (ascending), ``u [T, 3]`` and ``appear_time_s [T]`` in that order. A scan's candidates
+    lie in a band of z around its ground track (``|dz| <= chord``), found by binary search and read
+    in order, instead of testing every target (:func:`scanned_targets_unchecked`)."""
 
-    def __init__(self, u_ecef: np.ndarray):
+    def __init__(self, u_ecef: np.ndarray, appear_time_s: np.ndarray):
         self.order = np.argsort(u_ecef[:, 2], kind="stable").astype(np.intp)
-        self.z = np.ascontiguousarray(u_ecef[self.order, 2])
+        self.u = np.ascontiguousarray(u_ecef[self.order], dtype=float)
+        self.z = np.ascontiguousarray(self.u[:, 2])
+        self.appear_time_s = np.ascontiguousarray(appear_time_s[self.order], dtype=float)
 
 
 def scanned_targets_unchecked(u_ecef, appear_time_s, r_sat_ecef_m, t_s, central_angle_rad_max: float,
@@ -104,12 +109,12 @@ def scanned_targets_unchecked(u_ecef, appear_time_s, r_sat_ecef_m, t_s, central_
     # bounds the candidates. Pairs in between (about none) take the exact great-circle test.
     chord = float(chord_from_central_angle(lam))
     if z_index is None:
-        candidates = np.arange(u_ecef.shape[0], dtype=np.intp)
-        sure, j, k = _scan_pairs(u_ecef, appear_time_s, p, t_s, chord * (1.0 - 1e-9), chord * (1.0 + 1e-9),
-                                 candidates)  # fmt: skip
+        sure, j, k = _scan_pairs(u_ecef, appear_time_s, p, t_s, chord * (1.0 - 1e-9), chord * (1.0 + 1e-9), 0,
+                                 u_ecef.shape[0])  # fmt: skip
     else:
-        sure, j, k = _scan_pairs_in_band(u_ecef, appear_time_s, p, t_s, chord * (1.0 - 1e-9),
-                                         chord * (1.0 + 1e-9), z_index.z, z_index.order)  # fmt: skip
+        zi = z_index
+        sure, j, k = _scan_pairs_in_band(zi.u, zi.appear_time_s, p, t_s, chord * (1.0 - 1e-9), chord * (1.0 + 1e-9),
+                                         zi.z, zi.order)  # fmt: skip
     if j.size == 0:
         return sure
     seen = (central_angle_rad(u_ecef[j], p[k]) <= lam) & (appear_time_s[j] <= t_s[k])
@@ -131,21 +136,26 @@ def _cap(p, t, chord_out):
 
 
 @numba.njit(cache=True, nogil=True)
-def _scan_pairs_in_band(u, appear, p, t, chord_in, chord_out, z_sorted, z_order):
+def _scan_pairs_in_band(u_sorted, appear_sorted, p, t, chord_in, chord_out, z_sorted, z_order):
     """:func:`_scan_pairs` over the targets whose z lies within the cap's chord of the middle
-    point's (a chord bounds the difference of any coordinate), the results in ascending order."""
+    point's (a chord bounds the difference of any coordinate), read in z order (``*_sorted``:
+    :class:`ZIndex`); the results as target indices, ``sure`` ascending."""
     mid, cap, _ = _cap(p, t, chord_out)
     band = cap * (1.0 + 1e-9) + 1e-12
     lo = np.searchsorted(z_sorted, p[mid, 2] - band, side="left")
     hi = np.searchsorted(z_sorted, p[mid, 2] + band, side="right")
-    sure, maybe_j, maybe_k = _scan_pairs(u, appear, p, t, chord_in, chord_out, z_order[lo:hi])
+    sure, maybe_j, maybe_k = _scan_pairs(u_sorted, appear_sorted, p, t, chord_in, chord_out, lo, hi)
+    for i in range(sure.size):
+        sure[i] = z_order[sure[i]]
+    for i in range(maybe_j.size):
+        maybe_j[i] = z_order[maybe_j[i]]
     return np.sort(sure), maybe_j, maybe_k
 
 
 @numba.njit(cache=True, nogil=True)
-def _scan_pairs(u, appear, p, t, chord_in, chord_out, candidates):
-    """Over the pairs (j, k) of targets ``j`` in ``candidates`` with ``appear[j] <= t[k]``: the
-    targets ``j`` (in the candidates' order) with a pair
+def _scan_pairs(u, appear, p, t, chord_in, chord_out, lo, hi):
+    """Over the pairs (j, k) of targets ``lo <= j < hi`` with ``appear[j] <= t[k]``: the
+    targets ``j`` (ascending) with a pair
     ``|u_j - p_k| <= chord_in``, and the other pairs with ``|u_j - p_k| <= chord_out`` (to be
     decided exactly). One pass over the targets tests them against the cap around the middle instant's point that holds
     every instant's circle (the triangle inequality of chords: radius ``chord_out + max_k |p_mid -
@@ -155,15 +165,37 @@ def _scan_pairs(u, appear, p, t, chord_in, chord_out, candidates):
     n_k = p.shape[0]
     mid, cap, t_max = _cap(p, t, chord_out)
     cap2, in2, out2 = cap * cap, chord_in * chord_in, chord_out * chord_out
-    sure = np.empty(candidates.size, dtype=np.intp)
+    # The instants in groups of _GROUP: a target farther than chord_out + the group's radius from
+    # its centre instant's point is farther than chord_out from every point of the group (the
+    # triangle inequality again), so its pairs there need no test.
+    n_groups = (n_k + _GROUP - 1) // _GROUP
+    g_centre = np.empty(n_groups, dtype=np.intp)
+    g_reach2 = np.empty(n_groups)
+    for g in range(n_groups):
+        first, last = g * _GROUP, min((g + 1) * _GROUP, n_k)
+        c = (first + last - 1) // 2
+        radius = 0.0
+        for k in range(first, last):
+            radius = max(radius, math.sqrt(_chord2(p, k, p, c)))
+        g_centre[g] = c
+        reach = (chord_out + radius) * (1.0 + 1e-9)
+        g_reach2[g] = reach * reach
+    sure = np.empty(max(hi - lo, 0), dtype=np.intp)
     n_sure = 0
     maybe_j = np.empty(16, dtype=np.intp)
     maybe_k = np.empty(16, dtype=np.intp)
     n_maybe = 0
-    for j in candidates:
+    for j in range(lo, hi):
         if appear[j] > t_max:
             continue
         if _chord2(u, j, p, mid) > cap2:
+            continue
+        near = False
+        for g in range(n_groups):
+            if _chord2(u, j, p, g_centre[g]) <= g_reach2[g]:
+                near = True
+                break
+        if not near:
             continue
         first_maybe = n_maybe
         for k in range(n_k):
