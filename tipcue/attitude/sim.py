@@ -540,9 +540,14 @@ class AttitudeSim:
         self._need_ephemeris("target")
         return self._modes, self._target_ecef
 
-    def pointing_changed(self) -> None:
-        """The references of :meth:`pointing_arrays` were changed."""
-        self._changed(None)
+    def pointing_changed(self, two_axis: bool = False) -> None:
+        """The references of :meth:`pointing_arrays` were changed (``two_axis``: the caller knows it
+        set some satellite to nadir or target pointing)."""
+        if two_axis:
+            self._fresh = False
+            self._any_two_axis = True
+        else:
+            self._changed(None)
 
     def advanced(self, steps: int, status: int) -> None:
         """``steps`` control steps ran (the kernel's ``(steps, status)``): the clock moves on; a non-zero

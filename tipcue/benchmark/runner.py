@@ -81,7 +81,7 @@ class TimedPolicy:
         acts = np.asarray(self.policy(obs, info))
         self.wall_s += time.perf_counter() - t0
         m = obs.shape[0]
-        if acts.shape != (m,) or not np.issubdtype(acts.dtype, np.integer):
+        if acts.shape != (m,) or acts.dtype.kind not in "iu":
             raise ValueError(f"policy returned {acts.dtype} array of shape {acts.shape}; expected ints of shape ({m},)")
         self.calls += 1
         self.decisions += m

@@ -200,7 +200,7 @@ class TipCueSimulation:
 
     def __getstate__(self) -> dict:
         state = dict(self.__dict__)
-        state.pop("_rec_scratch_buffer", None)  # scratch space, made again when needed
+        state.pop("_scratch", None)  # scratch space, made again when needed
         return state
 
     def __setstate__(self, state: dict) -> None:
@@ -335,7 +335,7 @@ class TipCueSimulation:
         decisions, failures = self.log.rows["decisions"], self.log.rows["failures"]
         decisions.reserve(m)
         failures.reserve(m)
-        counts = np.empty(2, dtype=np.int64)
+        counts = self._loop_scratch()[3]
         counts[0] = decisions.n
         counts[1] = failures.n
         acts, w = self.actions, self.windows
@@ -348,7 +348,7 @@ class TipCueSimulation:
         )  # fmt: skip
         decisions.n, failures.n = int(counts[0]), int(counts[1])
         if changed:
-            self.attitude.pointing_changed()
+            self.attitude.pointing_changed(two_axis=True)  # nadir or target pointing
 
     # ------------------------------------------------------------------ the event loop
     def _next_clock_event(self) -> int:
@@ -390,10 +390,8 @@ class TipCueSimulation:
         n = self.n_satellites
         acts, kn, up, ledger, log = self.actions, self.knowledge, self.upcoming, self.ledger, self.log
         images, failures = log.rows["images"], log.rows["failures"]
-        stop_from = np.empty(n, dtype=np.int64)
-        flags = np.zeros(n, dtype=np.uint8)
-        counts = np.zeros(4, dtype=np.int64)
-        total_reward = np.zeros(1)
+        rec_scratch, stop_from, flags, counts, total_reward = self._loop_scratch()
+        counts[3] = 0
         p = self.scan_phases
         while True:
             # Fetched at every call: a scan's completion or a broadcast may grow the lists' arrays.
@@ -408,8 +406,7 @@ class TipCueSimulation:
             k, status = _instants.run_to_event(
                 k_in, k_clock, self.control_period_s, p.warmup_k, p.active_k, self._scan_tol_mrp, acts.kind,
                 acts.k_start, acts.k_end, acts.k_open, acts.k_last, acts.target, acts._scanned_k, acts.n_scanned,
-                self.attitude.compiled_loop_arguments(k_clock - k_in), self._rec_scratch(), self.deciding, flags,
-                stop_from,
+                self.attitude.compiled_loop_arguments(k_clock - k_in), rec_scratch, self.deciding, flags, stop_from,
                 ledger.priority, ledger.first_image_time_s, ledger.image_count, total_reward, kn.known, kn.imaged,
                 news_sender, news_target, up_rows, up_n, up_row_of, up_next_close, win_close, self.first_imager,
                 rewards, images.floats, images.ints, failures.floats, failures.ints, counts,
@@ -429,13 +426,18 @@ class TipCueSimulation:
             if self._finish_instant(flags):
                 return
 
-    def _rec_scratch(self) -> np.ndarray:
-        """The compiled loop's room for the attitude record of one advance (a scan's length: longer
-        advances, rare, allocate their own), made once per simulation."""
-        scratch = self.__dict__.get("_rec_scratch_buffer")
+    def _loop_scratch(self) -> tuple:
+        """The compiled loop's scratch arrays, made once per simulation (not copied): room for the
+        attitude record of one advance (a scan's length: longer advances, rare, allocate their
+        own), ``stop_from [S]``, the action bits ``[S]``, the fill counts ``[4]``, a reward sum ``[1]``."""
+        scratch = self.__dict__.get("_scratch")
         if scratch is None:
+            n = self.n_satellites
             rows = max(self.scan_phases.duration_k, self._k_comm) + 1
-            scratch = self._rec_scratch_buffer = np.empty((rows, self.n_satellites, N_REC))
+            scratch = self._scratch = (
+                np.empty((rows, n, N_REC)), np.empty(n, dtype=np.int64), np.zeros(n, dtype=np.uint8),
+                np.zeros(4, dtype=np.int64), np.zeros(1),
+            )  # fmt: skip
         return scratch
 
     def _finish_instant(self, flags: np.ndarray) -> bool:

@@ -50,7 +50,7 @@ class EventRows:
 
     def reserve(self, k: int) -> None:
         """Room for ``k`` more rows."""
-        if self.n + k > self.floats.shape[0]:
+        if self.n + k > len(self.floats):
             size = max(2 * self.floats.shape[0], self.n + k)
             for name in ("floats", "ints"):
                 old = getattr(self, name)

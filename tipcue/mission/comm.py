@@ -183,7 +183,11 @@ class Knowledge:
         if self.comm.mode == "none":
             return np.zeros((n, n), dtype=bool)
         if self.comm.mode == "free":
-            return ~np.eye(n, dtype=bool)
+            links = self.__dict__.get("_free_links")
+            if links is None:  # the same every broadcast (read-only, shared)
+                links = self._free_links = ~np.eye(n, dtype=bool)
+                links.flags.writeable = False
+            return links
         if r_eci_m is None:
             raise ValueError("range-limited communication needs the satellites' positions r_eci_m [S, 3]")
         return line_of_sight_links(r_eci_m, self.comm.range_km * 1e3, R_EARTH_M + self.comm.grazing_height_km * 1e3)
