@@ -109,3 +109,29 @@ def test_scan_ground_track_is_the_ephemeris_rotated_to_earth_fixed():
         got = np.empty((t.size, 3))
         _instants.scan_ground_track(eph.grid, eph.step_s, t, s, sim.theta0_rad, got)
         np.testing.assert_allclose(got, want, rtol=0.0, atol=1e-6)  # metres; bit for bit where libm is numpy's
+
+
+def test_the_compiled_loops_observations_are_the_python_loops():
+    """Every step's observations, masks, rewards and clocks, the loop observing the deciding
+    satellites itself (the compiled back-end) or through TipCueSimulation.observe (the Python one)."""
+    fields = dict(constellation="ring", n_satellites=6, target_rate_per_hour=900.0, episode_orbits=1.0)
+
+    def steps(backend):
+        env = tipcue.parallel_env(**fields, attitude_backend=backend)
+        pol = make_policy("greedy", seed=2)
+        out = env.reset_arrays(seed=8)
+        actions = np.zeros(6, dtype=np.int64)
+        seen = []
+        while not out.truncated:
+            need = out.needs_action.nonzero()[0]
+            actions[need] = pol(out.observation[need], {"action_mask": out.action_mask[need]})
+            out = env.step_arrays(actions)
+            seen.append(out)
+        return seen
+
+    compiled, python = steps("numba"), steps("numba-pyloop")
+    assert len(compiled) == len(python) > 100
+    for a, b in zip(compiled, python):
+        for field in ("observation", "action_mask", "reward", "needs_action", "dt_s"):
+            np.testing.assert_array_equal(getattr(a, field), getattr(b, field), err_msg=field)
+        assert a.t_s == b.t_s

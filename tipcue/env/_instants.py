@@ -17,7 +17,8 @@ that instant is Python's. The order of the handlers and of the rows each appends
 loop's; ``tests/test_eventlog_identity.py`` holds both to the recorded episodes.
 
 Statuses: :data:`AT_EVENT` (instant ``k`` handled, a scan completes there or it is ``k_clock``),
-:data:`DECIDE` (instant ``k`` handled, only decisions are left of it), :data:`NEED_ROOM` (nothing done: the log or the
+:data:`DECIDE` (instant ``k`` handled, only decisions are left of it; :data:`OBSERVED`: and the
+deciding satellites observed, when asked), :data:`NEED_ROOM` (nothing done: the log or the
 news buffers need room for one more instant's rows, ``S`` each; grow them and call again),
 :data:`DIVERGED` (the attitude diverged after ``k - k_in`` steps; ``counts[3]`` holds the attitude
 kernel's status).
@@ -46,9 +47,6 @@ from ..orbit._compiled import hermite_state, hermite_weights, states_at_times
 from ..orbit.constants import OMEGA_EARTH_RAD_S
 from .actions import (
     _IDLE,
-    _IMAGE,
-    _MASKED,
-    _SCAN,
     IMAGES_NOW,
     MASKED_ENDS,
     NEVER,
@@ -58,12 +56,14 @@ from .actions import (
     _instant_flags,
     _plan_advance,
     _record_scanned,
-    _start_row,
+    _start_image_row,
+    _start_masked_row,
+    _start_scan_row,
 )
 from .events import FAILED_MASKED, FAILED_WINDOW_CLOSED, FAILURE_CODE
 from .observation import _observation_kernel
 
-AT_EVENT, DECIDE, NEED_ROOM, DIVERGED = 0, 1, 2, 3
+AT_EVENT, DECIDE, NEED_ROOM, DIVERGED, OBSERVED = 0, 1, 2, 3, 4
 #: counts[] slots: rows of the images and failures buffers, pending imaged news, the attitude status.
 N_IMAGES, N_FAILURES, N_NEWS, ATTITUDE_STATUS = 0, 1, 2, 3
 _WINDOW_CLOSED_CODE = FAILURE_CODE[FAILED_WINDOW_CLOSED]
@@ -140,15 +140,22 @@ def _take_images(t, flags, kind, k_end, act_target, deciding, priority, first_im
 @numba.njit(cache=True, nogil=True)
 def run_to_event(k, k_clock, tc, warmup_k, active_k, scan_tol_mrp, kind, k_start, k_end, k_open, k_last, act_target,
                  scanned_k, n_scanned, attitude, rec_scratch, deciding, flags, stop_from, priority, first_image_time_s,
-                 image_count, total_reward, known, imaged, news_sender, news_target, up_rows, up_n, up_row_of,
-                 up_next_close, win_close, first_imager, rewards, img_f, img_i, fail_f, fail_i, counts):  # fmt: skip
+                 image_count, total_reward, known, imaged, news_sender, news_target, upcoming, first_imager, rewards,
+                 img_f, img_i, fail_f, fail_i, counts, observation):  # fmt: skip
     """Advance from instant ``k`` (handled) and handle the instants reached until an event (see the
     module's docstring); returns ``(k, status)``. ``attitude`` is
     :meth:`tipcue.attitude.AttitudeSim.compiled_loop_arguments`; ``rec_scratch [R, S, N_REC]`` room
-    for the attitude record of advances up to ``R - 1`` steps; ``counts`` (int64 [4]) the
-    buffers' fill counts in and out; ``flags [S]`` holds the last instant's action bits."""
+    for the attitude record of advances up to ``R - 1`` steps; ``upcoming`` the lists'
+    :meth:`~tipcue.mission.upcoming.UpcomingTargets.kernel_arrays`; ``counts`` (int64 [4]) the
+    buffers' fill counts in and out; ``flags [S]`` holds the last instant's action bits.
+
+    ``observation`` = ``(observe, obs [S, D], mask [S, N + 1], obs_rows [S, N], window_target,
+    window_t_open_s, window_t_close_s, target_ecef_m, priority)``: with ``observe``, a
+    :data:`DECIDE` return has written the deciding satellites' rows of ``obs``, ``mask`` and
+    ``obs_rows`` (:func:`observe_into`; Table 1 observations only) and returns :data:`OBSERVED`."""
     (fn_addr, m_addr, d_addr, n_sub, qpos, qvel, ctrl, t0, k_att0, att_tc, theta0, eph, eph_h, modes, target_ecef,
      hold_sigma, z, z_new, out, params) = attitude  # fmt: skip
+    up_rows, up_n, up_row_of, up_next_close, _, win_close, _, _, _, _ = upcoming
     n_sat = kind.size
     no_rec = np.zeros((0, n_sat, N_REC))
     settled = np.empty(n_sat, dtype=np.bool_)
@@ -216,7 +223,28 @@ def run_to_event(k, k_clock, tc, warmup_k, active_k, scan_tol_mrp, kind, k_start
             return k, AT_EVENT
         for s in range(n_sat):
             if deciding[s]:
+                if observation[0]:
+                    _observe_deciding(k * tc, theta0, eph, eph_h, qpos, qvel, upcoming, deciding, observation)
+                    return k, OBSERVED
                 return k, DECIDE
+
+
+@numba.njit(cache=True, nogil=True)
+def _observe_deciding(t, theta0, eph, eph_h, qpos, qvel, upcoming, deciding, observation):
+    """The deciding satellites' rows of the ``observation`` buffers (see :func:`run_to_event`) at ``t``."""
+    _, obs_all, mask_all, rows_all, w_target, w_t_open, w_t_close, tgt_ecef, prio = observation
+    sats = np.flatnonzero(deciding)
+    m = sats.size
+    obs = np.zeros((m, obs_all.shape[1]), dtype=np.float32)
+    mask = np.empty((m, mask_all.shape[1]), dtype=np.int8)
+    rows = np.empty((m, rows_all.shape[1]), dtype=np.intp)
+    counts = np.empty(m, dtype=np.intp)
+    observe_into(obs, mask, rows, counts, sats, t, theta0 + OMEGA_EARTH_RAD_S * t, eph, eph_h, qpos, qvel, upcoming,
+                 w_target, w_t_open, w_t_close, tgt_ecef, prio)  # fmt: skip
+    for i in range(m):
+        obs_all[sats[i]] = obs[i]
+        mask_all[sats[i]] = mask[i]
+        rows_all[sats[i]] = rows[i]
 
 
 @numba.njit(cache=True, nogil=True)
@@ -274,14 +302,13 @@ def start_actions(sats, actions, k, tc, scan_duration_k, obs_rows, w_target, w_t
         last_decision_k[s] = k
         target = -1
         if a == n_obs:
-            _start_row(s, k, _SCAN, k + scan_duration_k, kind, k_start, k_end, k_open, k_last, act_target)
-            n_scanned[s] = 0
+            _start_scan_row(s, k, scan_duration_k, kind, k_start, k_end, k_open, k_last, act_target, n_scanned)
             att_modes[s] = MODE_NADIR
             changed = True
         else:
             row = obs_rows[s, a]
             if row < 0:
-                _start_row(s, k, _MASKED, k + 1, kind, k_start, k_end, k_open, k_last, act_target)
+                _start_masked_row(s, k, kind, k_start, k_end, k_open, k_last, act_target)
                 f = counts[1]
                 fail_f[f, 0] = t
                 fail_i[f, 0] = s
@@ -292,10 +319,7 @@ def start_actions(sats, actions, k, tc, scan_duration_k, obs_rows, w_target, w_t
                 target = w_target[row]
                 k_first = max(k + 1, int(math.ceil(w_t_open[row] / tc - 1e-9)))
                 k_final = int(math.floor(w_t_close[row] / tc + 1e-9))
-                _start_row(s, k, _IMAGE, k_final + 1, kind, k_start, k_end, k_open, k_last, act_target)
-                act_target[s] = target
-                k_open[s] = k_first
-                k_last[s] = k_final
+                _start_image_row(s, k, target, k_first, k_final, kind, k_start, k_end, k_open, k_last, act_target)
                 att_modes[s] = MODE_TARGET
                 for c in range(3):
                     att_target_ecef[s, c] = tgt_ecef[target, c]

@@ -81,22 +81,17 @@ class ActionTable:
         self.n_scanned = np.zeros(n, dtype=np.int64)
 
     # ------------------------------------------------------------------ starting and ending
-    def _start(self, s: int, k: int, kind: ActionKind, k_end: int) -> None:
-        _start_row(int(s), int(k), int(kind), int(k_end), self.kind, self.k_start, self.k_end, self.k_open, self.k_last,
-                   self.target)  # fmt: skip
+    def _rows(self) -> tuple:
+        return self.kind, self.k_start, self.k_end, self.k_open, self.k_last, self.target
 
     def start_scan(self, s: int, k: int) -> None:
-        self._start(s, k, _SCAN, k + self.scan.duration_k)
-        self.n_scanned[s] = 0
+        _start_scan_row(int(s), int(k), self.scan.duration_k, *self._rows(), self.n_scanned)
 
     def start_masked(self, s: int, k: int) -> None:
-        self._start(s, k, _MASKED, k + 1)
+        _start_masked_row(int(s), int(k), *self._rows())
 
     def start_image(self, s: int, k: int, target: int, k_open: int, k_last: int) -> None:
-        self._start(s, k, _IMAGE, k_last + 1)
-        self.target[s] = target
-        self.k_open[s] = k_open
-        self.k_last[s] = k_last
+        _start_image_row(int(s), int(k), int(target), int(k_open), int(k_last), *self._rows())
 
     def end(self, sats) -> None:
         """The actions of ``sats`` (indices or a mask) are over: the satellites are idle."""
@@ -177,16 +172,37 @@ class ActionTable:
                              p.active_k, never, stop_from)  # fmt: skip
 
 
+# Starting an action: one home for the rows each kind sets (the table's methods and the env's
+# compiled decision path, tipcue.env._instants.start_actions, both call these).
 @numba.njit(cache=True, nogil=True)
 def _start_row(s, k, kind_s, k_end_s, kind, k_start, k_end, k_open, k_last, target):
-    """Row ``s`` starts an action of kind ``kind_s`` at ``k`` that ends at ``k_end_s`` at the latest
-    (an image action then sets its target and window)."""
+    """Row ``s`` starts an action of kind ``kind_s`` at ``k`` that ends at ``k_end_s`` at the latest."""
     kind[s] = kind_s
     k_start[s] = k
     k_end[s] = k_end_s
     k_open[s] = NEVER
     k_last[s] = -1
     target[s] = -1
+
+
+@numba.njit(cache=True, nogil=True)
+def _start_scan_row(s, k, duration_k, kind, k_start, k_end, k_open, k_last, target, n_scanned):
+    _start_row(s, k, _SCAN, k + duration_k, kind, k_start, k_end, k_open, k_last, target)
+    n_scanned[s] = 0
+
+
+@numba.njit(cache=True, nogil=True)
+def _start_masked_row(s, k, kind, k_start, k_end, k_open, k_last, target):
+    _start_row(s, k, _MASKED, k + 1, kind, k_start, k_end, k_open, k_last, target)
+
+
+@numba.njit(cache=True, nogil=True)
+def _start_image_row(s, k, target_s, k_open_s, k_last_s, kind, k_start, k_end, k_open, k_last, target):
+    """An image of ``target_s``, valid in ``[k_open_s, k_last_s]``; it fails at ``k_last_s + 1``."""
+    _start_row(s, k, _IMAGE, k_last_s + 1, kind, k_start, k_end, k_open, k_last, target)
+    target[s] = target_s
+    k_open[s] = k_open_s
+    k_last[s] = k_last_s
 
 
 @numba.njit(cache=True, nogil=True)

@@ -61,8 +61,8 @@ from .actions import (
 )
 from . import _instants
 from .config import EnvConfig, control_steps
-from .events import FAILED_ALREADY_IMAGED, FAILED_MASKED, FAILED_WINDOW_CLOSED, EventLog
-from .observation import PLUS_EPISODE_SCALE_S, PLUS_TIME_CAP_S, TIME_SCALE_S, ObsLayout, build_observations
+from .events import FAILED_ALREADY_IMAGED, FAILED_WINDOW_CLOSED, EventLog
+from .observation import PLUS_EPISODE_SCALE_S, PLUS_TIME_CAP_S, TIME_SCALE_S, ObsLayout
 
 #: Plus observation: every this many scanned instants one ground point is kept for coverage_age
 #: (10 s of ground track is 70 km, against the 500 km scan radius).
@@ -382,7 +382,21 @@ class TipCueSimulation:
             self._run_python(rewards)
         return rewards
 
-    def _run_compiled(self, rewards: np.ndarray) -> None:
+    def run_and_observe(self, obs: np.ndarray, mask: np.ndarray) -> tuple[np.ndarray, bool]:
+        """:meth:`run`, then, where the compiled loop can (the Table 1 observation, scan knowledge,
+        the back-end ``"numba"``, the step ending with decisions only), the deciding satellites'
+        rows of ``obs [S, D]`` and ``mask [S, N + 1]`` filled in the same call, as :meth:`observe`
+        would; returns ``(rewards [S], observed)`` (not observed: call :meth:`observe`)."""
+        if self.attitude.backend != "numba" or self.layout.plus or self._oracle:
+            return self.run(), False
+        if self.truncated:
+            raise RuntimeError("the episode is over: call reset()")
+        if self.deciding.any():
+            raise RuntimeError(f"satellites {np.flatnonzero(self.deciding).tolist()} must be given an action first")
+        rewards = np.zeros(self.n_satellites)
+        return rewards, self._run_compiled(rewards, (obs, mask))
+
+    def _run_compiled(self, rewards: np.ndarray, observe_into=None) -> bool:
         """:meth:`run` through the compiled loop (:func:`tipcue.env._instants.run_to_event`): the
         advances and the instants' images, closed windows and masked ends there; the rest of an
         event's instant (scan completions, broadcasts, frames, the end) here, in
@@ -393,9 +407,13 @@ class TipCueSimulation:
         rec_scratch, stop_from, flags, counts, total_reward = self._loop_scratch()
         counts[3] = 0
         p = self.scan_phases
+        w = self.windows
+        obs, mask = observe_into if observe_into is not None else self._no_observation()
+        observation = (observe_into is not None, obs, mask, self._obs_rows, w.target, w.t_open_s, w.t_close_s,
+                       self.targets.r_ecef_m, self.targets.priority)  # fmt: skip
         while True:
             # Fetched at every call: a scan's completion or a broadcast may grow the lists' arrays.
-            up_rows, up_n, up_row_of, up_next_close, _, win_close = up.kernel_arrays()[:6]
+            upcoming = up.kernel_arrays()
             k_clock = self._next_clock_event()
             news_sender, news_target = kn.reserve_news("imaged", 0)
             counts[0] = images.n
@@ -408,23 +426,29 @@ class TipCueSimulation:
                 acts.k_start, acts.k_end, acts.k_open, acts.k_last, acts.target, acts._scanned_k, acts.n_scanned,
                 self.attitude.compiled_loop_arguments(k_clock - k_in), rec_scratch, self.deciding, flags, stop_from,
                 ledger.priority, ledger.first_image_time_s, ledger.image_count, total_reward, kn.known, kn.imaged,
-                news_sender, news_target, up_rows, up_n, up_row_of, up_next_close, win_close, self.first_imager,
-                rewards, images.floats, images.ints, failures.floats, failures.ints, counts,
+                news_sender, news_target, upcoming, self.first_imager, rewards, images.floats, images.ints,
+                failures.floats, failures.ints, counts, observation,
             )  # fmt: skip
             self.k = k
             images.n, failures.n = int(counts[_instants.N_IMAGES]), int(counts[_instants.N_FAILURES])
             kn.set_n_pending("imaged", int(counts[_instants.N_NEWS]))
             ledger.total_reward += float(total_reward[0])
             self.attitude.advanced(k - k_in, int(counts[_instants.ATTITUDE_STATUS]))  # raises if it diverged
+            if status == _instants.OBSERVED:
+                return True  # nothing else happens at this instant; the deciding satellites observed
             if status == _instants.DECIDE and not self._oracle:
-                return  # nothing else happens at this instant
+                return False  # nothing else happens at this instant
             if status == _instants.NEED_ROOM:
                 images.reserve(n)
                 failures.reserve(n)
                 kn.reserve_news("imaged", n)
                 continue
             if self._finish_instant(flags):
-                return
+                return False
+
+    def _no_observation(self) -> tuple:
+        """Placeholder observation buffers for the compiled loop's calls that do not observe."""
+        return (np.zeros((0, self.layout.size), dtype=np.float32), np.zeros((0, self.n_obs + 1), dtype=np.int8))
 
     def _loop_scratch(self) -> tuple:
         """The compiled loop's scratch arrays, made once per simulation (not copied): room for the

@@ -173,14 +173,17 @@ class TipCueParallelEnv(ParallelEnv):
         sim = self.sim
         if sats.size:
             sim.apply_actions(sats, chosen)
-        rewards = sim.run()
-        fresh = (
-            np.arange(sim.n_satellites) if (self.config.observe_all or sim.truncated) else sim.deciding.nonzero()[0]
-        )
-        if fresh.size:
-            # New buffers each step: observations already handed out must not change under the user.
-            self._obs, self._mask = self._obs.copy(), self._mask.copy()
-            self._obs[fresh], self._mask[fresh] = sim.observe(fresh)
+        # New buffers each step: observations already handed out must not change under the user.
+        obs, mask = self._obs.copy(), self._mask.copy()
+        if self.config.observe_all:
+            rewards, observed = sim.run(), False
+        else:  # the deciding satellites' rows filled by the compiled loop where it can
+            rewards, observed = sim.run_and_observe(obs, mask)
+        if not observed:
+            fresh = np.arange(sim.n_satellites) if (self.config.observe_all or sim.truncated) else sim.deciding.nonzero()[0]
+            if fresh.size:
+                obs[fresh], mask[fresh] = sim.observe(fresh)
+        self._obs, self._mask = obs, mask
         if sim.truncated:
             self.agents = []
         return rewards
