@@ -135,3 +135,17 @@ def test_the_compiled_loops_observations_are_the_python_loops():
         for field in ("observation", "action_mask", "reward", "needs_action", "dt_s"):
             np.testing.assert_array_equal(getattr(a, field), getattr(b, field), err_msg=field)
         assert a.t_s == b.t_s
+
+
+def test_simulation_apply_checks_the_satellite_and_action():
+    env = tipcue.parallel_env(constellation="ring", n_satellites=2, target_rate_per_hour=100.0, episode_orbits=0.2)
+    env.reset(seed=0)
+    sim = env.sim
+    with pytest.raises(ValueError, match=r"action must be an int in \[0, 32\]"):
+        sim.apply(0, 33)
+    with pytest.raises(ValueError, match="sat must be a deciding satellite"):
+        sim.apply(5, 1)
+    sim.apply(0, 32)  # scan
+    assert sim.actions.kind[0] == 1 and not sim.deciding[0] and sim.log.decisions == [(0.0, 0, 32, -1)]
+    with pytest.raises(ValueError, match=r"deciding satellite \(now \[1\]\)"):
+        sim.apply(0, 32)

@@ -325,7 +325,13 @@ class TipCueSimulation:
 
     # ------------------------------------------------------------------ actions
     def apply(self, sat: int, action: int) -> None:
-        """Start ``action`` for deciding satellite ``sat`` at the current instant."""
+        """Start ``action`` (an int in [0, N]: image slot i, or N = scan) for deciding satellite ``sat``
+        at the current instant."""
+        if not (isinstance(sat, (int, np.integer)) and 0 <= sat < self.n_satellites and self.deciding[sat]):
+            deciding = np.flatnonzero(self.deciding).tolist()
+            raise ValueError(f"sat must be a deciding satellite (now {deciding}), got {sat!r}")
+        if isinstance(action, (bool, np.bool_)) or not isinstance(action, (int, np.integer)) or not 0 <= action <= self.n_obs:
+            raise ValueError(f"action must be an int in [0, {self.n_obs}] (image slot i, or {self.n_obs} = scan), got {action!r}")
         self.apply_actions(np.array([sat], dtype=np.intp), np.array([action], dtype=np.int64))
 
     def apply_actions(self, sats: np.ndarray, actions: np.ndarray) -> None:
