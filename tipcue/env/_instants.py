@@ -78,6 +78,17 @@ def _end_action(s, kind, k_end, deciding):
 
 
 @numba.njit(cache=True, nogil=True)
+def _log_failure(t, s, target, code, fail_f, fail_i, counts, slot):
+    """A failures row ``(t, s, target, code)``; ``counts[slot]`` is that buffer's fill count."""
+    row = counts[slot]
+    fail_f[row, 0] = t
+    fail_i[row, 0] = s
+    fail_i[row, 1] = target
+    fail_i[row, 2] = code
+    counts[slot] = row + 1
+
+
+@numba.njit(cache=True, nogil=True)
 def _take_images(t, flags, kind, k_end, act_target, deciding, priority, first_image_time_s, image_count,
                  total_reward, known, imaged, news_sender, news_target, up_rows, up_n, up_row_of, up_next_close,
                  win_close, first_imager, rewards, img_f, img_i, counts):  # fmt: skip
@@ -206,12 +217,7 @@ def run_to_event(k, k_clock, tc, warmup_k, active_k, scan_tol_mrp, kind, k_start
             if happening & WINDOW_CLOSED:
                 for s in range(n_sat):
                     if flags[s] & WINDOW_CLOSED:
-                        row = counts[N_FAILURES]
-                        fail_f[row, 0] = t
-                        fail_i[row, 0] = s
-                        fail_i[row, 1] = act_target[s]
-                        fail_i[row, 2] = _WINDOW_CLOSED_CODE
-                        counts[N_FAILURES] = row + 1
+                        _log_failure(t, s, act_target[s], _WINDOW_CLOSED_CODE, fail_f, fail_i, counts, N_FAILURES)
                         _end_action(s, kind, k_end, deciding)
             if happening & MASKED_ENDS:
                 for s in range(n_sat):
@@ -309,12 +315,7 @@ def start_actions(sats, actions, k, tc, scan_duration_k, obs_rows, w_target, w_t
             row = obs_rows[s, a]
             if row < 0:
                 _start_masked_row(s, k, kind, k_start, k_end, k_open, k_last, act_target)
-                f = counts[1]
-                fail_f[f, 0] = t
-                fail_i[f, 0] = s
-                fail_i[f, 1] = -1
-                fail_i[f, 2] = _MASKED_CODE
-                counts[1] = f + 1
+                _log_failure(t, s, -1, _MASKED_CODE, fail_f, fail_i, counts, 1)
             else:
                 target = w_target[row]
                 k_first = max(k + 1, int(math.ceil(w_t_open[row] / tc - 1e-9)))

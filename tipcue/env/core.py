@@ -341,7 +341,7 @@ class TipCueSimulation:
         decisions, failures = self.log.rows["decisions"], self.log.rows["failures"]
         decisions.reserve(m)
         failures.reserve(m)
-        counts = self._loop_scratch()[3]
+        counts = np.empty(2, dtype=np.int64)
         counts[0] = decisions.n
         counts[1] = failures.n
         acts, w = self.actions, self.windows
@@ -377,36 +377,34 @@ class TipCueSimulation:
         scanned instants in between are read from that call's record. Each instant reached is
         processed by :meth:`_process_instant`.
         """
-        if self.truncated:
-            raise RuntimeError("the episode is over: call reset()")
-        if self.deciding.any():
-            raise RuntimeError(f"satellites {np.flatnonzero(self.deciding).tolist()} must be given an action first")
-        rewards = np.zeros(self.n_satellites)
-        if self.attitude.backend == "numba":
-            self._run_compiled(rewards)
-        else:
-            self._run_python(rewards)
-        return rewards
+        return self._run(None)[0]
 
     def run_and_observe(self, obs: np.ndarray, mask: np.ndarray) -> tuple[np.ndarray, bool]:
         """:meth:`run`, then, where the compiled loop can (the Table 1 observation, scan knowledge,
         the back-end ``"numba"``, the step ending with decisions only), the deciding satellites'
         rows of ``obs [S, D]`` and ``mask [S, N + 1]`` filled in the same call, as :meth:`observe`
         would; returns ``(rewards [S], observed)`` (not observed: call :meth:`observe`)."""
-        if self.attitude.backend != "numba" or self.layout.plus or self._oracle:
-            return self.run(), False
+        return self._run((obs, mask))
+
+    def _run(self, observe_buffers) -> tuple[np.ndarray, bool]:
         if self.truncated:
             raise RuntimeError("the episode is over: call reset()")
         if self.deciding.any():
             raise RuntimeError(f"satellites {np.flatnonzero(self.deciding).tolist()} must be given an action first")
         rewards = np.zeros(self.n_satellites)
-        return rewards, self._run_compiled(rewards, (obs, mask))
+        if self.attitude.backend != "numba":
+            self._run_python(rewards)
+            return rewards, False
+        if self.layout.plus or self._oracle:  # their observations need TipCueSimulation.observe
+            observe_buffers = None
+        return rewards, self._run_compiled(rewards, observe_buffers)
 
-    def _run_compiled(self, rewards: np.ndarray, observe_into=None) -> bool:
+    def _run_compiled(self, rewards: np.ndarray, observe_buffers=None) -> bool:
         """:meth:`run` through the compiled loop (:func:`tipcue.env._instants.run_to_event`): the
         advances and the instants' images, closed windows and masked ends there; the rest of an
         event's instant (scan completions, broadcasts, frames, the end) here, in
-        :meth:`_process_instant`'s order."""
+        :meth:`_process_instant`'s order. With ``observe_buffers`` ``(obs, mask)``, True when the
+        loop also wrote the deciding satellites' observations there."""
         n = self.n_satellites
         acts, kn, up, ledger, log = self.actions, self.knowledge, self.upcoming, self.ledger, self.log
         images, failures = log.rows["images"], log.rows["failures"]
@@ -414,8 +412,8 @@ class TipCueSimulation:
         counts[3] = 0
         p = self.scan_phases
         w = self.windows
-        obs, mask = observe_into if observe_into is not None else self._no_observation()
-        observation = (observe_into is not None, obs, mask, self._obs_rows, w.target, w.t_open_s, w.t_close_s,
+        obs, mask = observe_buffers if observe_buffers is not None else self._no_observation()
+        observation = (observe_buffers is not None, obs, mask, self._obs_rows, w.target, w.t_open_s, w.t_close_s,
                        self.targets.r_ecef_m, self.targets.priority)  # fmt: skip
         while True:
             # Fetched at every call: a scan's completion or a broadcast may grow the lists' arrays.
@@ -473,7 +471,6 @@ class TipCueSimulation:
     def _finish_instant(self, flags: np.ndarray) -> bool:
         """The rest of an instant the compiled loop handled up to its scan completions: those, then
         the clock's events; True when :meth:`run` returns (someone decides, or the episode ended)."""
-        k, t = self.k, self.t_s
         if self._oracle:
             self._oracle_reveal()
         done = (flags & SCAN_ENDS).nonzero()[0]
@@ -481,17 +478,23 @@ class TipCueSimulation:
             for s in done.tolist():
                 self._complete_scan(s)
             self._end_action(done)
+        stop = self._clock_events()
+        if self.frame_period_k and self.k % self.frame_period_k == 0:
+            self.on_frame()
+        return stop
+
+    def _clock_events(self) -> bool:
+        """The end of an instant, after its actions' handlers: on broadcast instants the broadcast,
+        then the imaging satellites that heard their target was imaged give up; at the last instant
+        the end of the episode. True when some satellite must decide (or the episode ended)."""
+        k, t = self.k, self.t_s
         if self._k_comm and k > 0 and k % self._k_comm == 0:
             self._broadcast(t)
             self._give_up_imaged_targets(t)
         if k >= self.k_final:
             self._finish(t)
-            stop = True
-        else:
-            stop = bool(self.deciding.any())
-        if self.frame_period_k and k % self.frame_period_k == 0:
-            self.on_frame()
-        return stop
+            return True
+        return bool(self.deciding.any())
 
     def _run_python(self, rewards: np.ndarray) -> None:
         """:meth:`run`'s loop in Python (the attitude back-end ``"numba-pyloop"``; the reference of
@@ -546,13 +549,7 @@ class TipCueSimulation:
                 self._end_action(closed)
             if happening & MASKED_ENDS:
                 self._end_action(np.flatnonzero(flags & MASKED_ENDS))
-        if self._k_comm and k > 0 and k % self._k_comm == 0:
-            self._broadcast(t)
-            self._give_up_imaged_targets(t)
-        if k >= self.k_final:
-            self._finish(t)
-            return True
-        return bool(self.deciding.any())
+        return self._clock_events()
 
     # ------------------------------------------------------------------ the instant's handlers
     def _take_images(self, t: float, rewards: np.ndarray, sats: np.ndarray) -> None:
