@@ -23,10 +23,12 @@ def flat(module):
     return torch.cat([p.detach().flatten() for p in module.parameters()])
 
 
-@pytest.mark.parametrize("workers", [0, 2], ids=["in-process", "2-worker-processes"])
+@pytest.mark.parametrize("workers,envs", [(0, 1), (2, 1), (0, 4), (2, 2)],
+                         ids=["in-process", "2-worker-processes", "in-process-4-envs", "2-workers-2-envs"])
 @pytest.mark.parametrize("where", ["mid_run_checkpoint", "end_of_session"])
-def test_resumed_batches_equal_those_of_an_uninterrupted_run(tmp_path, workers, where):
-    ref = RecordingTrainer(make_config("toy", run_dir=str(tmp_path / "ref"), workers=workers, **KW))
+def test_resumed_batches_equal_those_of_an_uninterrupted_run(tmp_path, workers, envs, where):
+    kw = dict(KW, workers=workers, envs_per_worker=envs)
+    ref = RecordingTrainer(make_config("toy", run_dir=str(tmp_path / "ref"), **kw))
     ref.run()
     assert len(ref.batches) == 6
 
@@ -36,18 +38,18 @@ def test_resumed_batches_equal_those_of_an_uninterrupted_run(tmp_path, workers, 
         shutil.copy(tmp_path / "ref" / "checkpoints" / "ckpt_000003.pt", run / "checkpoint.pt")
         n_before = 3
     else:  # a session that stopped after 3 batches, then is continued
-        first = RecordingTrainer(make_config("toy", run_dir=str(run), workers=workers, **KW))
+        first = RecordingTrainer(make_config("toy", run_dir=str(run), **kw))
         first.run(max_iterations=3)
         n_before = 3
         for a, b in zip(first.batches, ref.batches):
             assert (comparable(a) == comparable(b)).all()
     state = load_checkpoint(run / "checkpoint.pt")
-    assert state["collection"]["layout"] == ["local", workers]
+    assert state["collection"]["layout"] == ["local", workers] + ([envs] if envs > 1 else [])
     assert len(state["collection"]["envs"]) == max(workers, 1)
     carried = int(state["sequencer"]["carry"]["valid"].sum())
     assert carried > 0  # decisions in flight at the checkpoint
 
-    resumed = RecordingTrainer(make_config("toy", run_dir=str(run), workers=workers, **KW), resume=run)
+    resumed = RecordingTrainer(make_config("toy", run_dir=str(run), **kw), resume=run)
     resumed.run()
     assert resumed.resume_note.startswith("exact resume") and resumed.dropped_on_resume == 0
     assert len(resumed.batches) == 6 - n_before
@@ -81,3 +83,6 @@ def test_a_changed_collector_layout_falls_back_to_fresh_episodes(tmp_path):
     resumed = PPOTrainer(make_config("toy", run_dir=str(tmp_path), workers=2, **KW), resume=tmp_path)
     resumed.run(max_iterations=1)
     assert "the collector changed (['local', 0] -> ['local', 2])" in resumed.resume_note
+    again = PPOTrainer(make_config("toy", run_dir=str(tmp_path), workers=0, envs_per_worker=2, **KW), resume=tmp_path)
+    again.run(max_iterations=1)
+    assert "the collector changed (['local', 2] -> ['local', 0, 2])" in again.resume_note

@@ -53,7 +53,7 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Binary, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
-__all__ = ["AsyncMultiAgentEnv", "GROUP"]
+__all__ = ["AsyncMultiAgentEnv", "VectorAsyncMultiAgentEnv", "GROUP"]
 
 GROUP = "agents"
 
@@ -88,48 +88,7 @@ class AsyncMultiAgentEnv(EnvBase):
             raise ValueError(f"action_space.n={n_act} differs from the action_mask length {A}")
         self.n_agents, self.obs_dim, self.n_actions = S, D, A
         super().__init__(device=device, batch_size=torch.Size([]))
-        g = group
-        self.observation_spec = Composite(
-            {
-                g: Composite(
-                    observation=Unbounded(shape=(S, D), dtype=torch.float32, device=device),
-                    action_mask=Binary(n=A, shape=(S, A), dtype=torch.bool, device=device),
-                    mask=Binary(n=S, shape=(S,), dtype=torch.bool, device=device),
-                    dt=Unbounded(shape=(S, 1), dtype=torch.float64, device=device),
-                    t=Unbounded(shape=(S, 1), dtype=torch.float64, device=device),
-                    sample_noise=Unbounded(shape=(S, A), dtype=torch.float32, device=device),
-                    shape=(S,),
-                    device=device,
-                )
-            },
-            device=device,
-        )
-        self.action_spec = Composite(
-            {
-                g: Composite(
-                    action=Categorical(n=A, shape=(S,), dtype=torch.int64, device=device),
-                    shape=(S,),
-                    device=device,
-                )
-            },
-            device=device,
-        )
-        self.reward_spec = Composite(
-            {
-                g: Composite(
-                    reward=Unbounded(shape=(S, 1), dtype=torch.float64, device=device),
-                    shape=(S,),
-                    device=device,
-                )
-            },
-            device=device,
-        )
-        self.done_spec = Composite(
-            done=Categorical(n=2, shape=(1,), dtype=torch.bool, device=device),
-            terminated=Categorical(n=2, shape=(1,), dtype=torch.bool, device=device),
-            truncated=Categorical(n=2, shape=(1,), dtype=torch.bool, device=device),
-            device=device,
-        )
+        _set_specs(self, ())
         self._seed: int | None = None
         self._noise_rng = np.random.default_rng(0)
         self._noise = np.zeros((S, A), np.float32)
@@ -159,13 +118,8 @@ class AsyncMultiAgentEnv(EnvBase):
             self._noise_rng = np.random.default_rng([int(seed), 0x5EED])  # a stream apart from the env's
 
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs: Any) -> TensorDictBase:
-        if self._resume_state is not None:
-            td = self._restore(self._resume_state)
-            self._resume_state = None
-        else:
-            obs, infos = self._env.reset(seed=self._seed)
-            self._seed = None
-            td = self._pack(obs, infos)
+        self._reset_buffers()
+        td = self._tensors()
         false = torch.zeros(1, dtype=torch.bool, device=self.device)
         td.set("done", false)
         td.set("terminated", false.clone())
@@ -174,20 +128,42 @@ class AsyncMultiAgentEnv(EnvBase):
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         action = tensordict.get((self.group, "action"))
-        act = action.detach().cpu().numpy().reshape(self.n_agents)
+        terminated, truncated = self._step_buffers(action.detach().cpu().numpy().reshape(self.n_agents))
+        td = self._tensors()
+        dev = self.device
+        td.set((self.group, "reward"), torch.from_numpy(self._rew.copy()).to(dev))
+        td.set("terminated", torch.tensor([terminated], dtype=torch.bool, device=dev))
+        td.set("truncated", torch.tensor([truncated], dtype=torch.bool, device=dev))
+        td.set("done", torch.tensor([terminated or truncated], dtype=torch.bool, device=dev))
+        return td
+
+    # -- the numpy level (shared with VectorAsyncMultiAgentEnv, which stacks several of these) ----
+    def _reset_buffers(self) -> None:
+        """Start an episode (or restore the state of :meth:`resume_from`) into the buffers."""
+        if self._resume_state is not None:
+            self._restore(self._resume_state)
+            self._resume_state = None
+        else:
+            obs, infos = self._env.reset(seed=self._seed)
+            self._seed = None
+            self._pack(obs, infos)
+
+    def _step_buffers(self, act: np.ndarray) -> tuple[bool, bool]:
+        """Step the env with the actions ``act [S]`` (only the deciding agents' are read) into the
+        buffers (observations, masks, clocks, the step's rewards ``_rew``, the next sampling noise);
+        returns ``(terminated, truncated)``."""
         if self._arrays:
             return self._step_arrays(act)
         names = self.agent_names
         actions = {names[i]: int(act[i]) for i in np.flatnonzero(self._deciding)}
         obs, rewards, terms, truncs, infos = self._env.step(actions)
-        td = self._pack(obs, infos)
+        self._pack(obs, infos)
         rew = self._rew
         rew.fill(0.0)
         for i, a in enumerate(names):
             r = rewards.get(a)
             if r is not None:
                 rew[i, 0] = r
-        td.set((self.group, "reward"), torch.from_numpy(rew.copy()).to(self.device))
         term_flags = [bool(terms.get(a, False)) for a in names]
         trunc_flags = [bool(truncs.get(a, False)) for a in names]
         ended = [t or u for t, u in zip(term_flags, trunc_flags)]
@@ -197,30 +173,22 @@ class AsyncMultiAgentEnv(EnvBase):
                 f"contract); got terminations={terms} truncations={truncs}"
             )
         terminated = any(term_flags)
-        truncated = any(trunc_flags) and not terminated
-        dev = self.device
-        td.set("terminated", torch.tensor([terminated], dtype=torch.bool, device=dev))
-        td.set("truncated", torch.tensor([truncated], dtype=torch.bool, device=dev))
-        td.set("done", torch.tensor([terminated or truncated], dtype=torch.bool, device=dev))
-        return td
+        return terminated, any(trunc_flags) and not terminated
 
-    def _step_arrays(self, act: np.ndarray) -> TensorDictBase:
-        """:meth:`_step` through ``TipCueParallelEnv.step_arrays`` (the same tensors)."""
+    def _step_arrays(self, act: np.ndarray) -> tuple[bool, bool]:
+        """:meth:`_step_buffers` through ``TipCueParallelEnv.step_arrays`` (the same values)."""
         out = self._env.step_arrays(act)
         self._obs[:] = out.observation
         self._amask[:] = out.action_mask
         self._dt[:, 0] = out.dt_s
         self._t[:] = out.t_s
-        self._deciding = out.needs_action.copy()
-        self._noise = self._noise_rng.standard_exponential(self._noise.shape, dtype=np.float32)
-        td = self._tensors(self._deciding)
-        dev = self.device
-        td.set((self.group, "reward"), torch.from_numpy(out.reward.reshape(self.n_agents, 1).astype(np.float64)).to(dev))
-        ended = torch.tensor([out.truncated], dtype=torch.bool, device=dev)
-        td.set("terminated", torch.zeros(1, dtype=torch.bool, device=dev))
-        td.set("truncated", ended)
-        td.set("done", ended.clone())
-        return td
+        self._deciding[:] = out.needs_action
+        self._rew[:, 0] = out.reward
+        self._draw_noise()
+        return False, bool(out.truncated)
+
+    def _draw_noise(self) -> None:
+        self._noise_rng.standard_exponential(out=self._noise, dtype=np.float32)
 
     # -- exact resume ---------------------------------------------------------------------
     _STATE_VERSION = 1
@@ -247,7 +215,7 @@ class AsyncMultiAgentEnv(EnvBase):
             raise ValueError(f"resume_from needs the bytes of collection_state(), got {type(state).__name__}")
         self._resume_state = bytes(state)
 
-    def _restore(self, blob: bytes) -> TensorDictBase:
+    def _restore(self, blob: bytes) -> None:
         state = pickle.loads(blob)
         if not isinstance(state, dict) or state.get("version") != self._STATE_VERSION:
             raise ValueError(
@@ -264,14 +232,13 @@ class AsyncMultiAgentEnv(EnvBase):
         self._seed = state["seed"]
         self._noise_rng = state["noise_rng"]
         self._obs[:], self._amask[:], self._dt[:], self._t[:], self._noise[:] = obs, amask, dt, t, noise
-        self._deciding = deciding.copy()
-        return self._tensors(self._deciding)
+        self._deciding[:] = deciding
 
     # -- helpers --------------------------------------------------------------------------
-    def _pack(self, obs: dict, infos: dict) -> TensorDictBase:
-        S = self.n_agents
-        o, m, dt, t = self._obs, self._amask, self._dt, self._t
-        deciding = np.zeros(S, bool)
+    def _pack(self, obs: dict, infos: dict) -> None:
+        """The PettingZoo return dicts into the buffers, and the next sampling noise."""
+        o, m, dt, t, deciding = self._obs, self._amask, self._dt, self._t, self._deciding
+        deciding.fill(False)
         for i, a in enumerate(self.agent_names):
             ob = obs.get(a)
             info = infos.get(a, {})
@@ -286,37 +253,196 @@ class AsyncMultiAgentEnv(EnvBase):
             deciding[i] = bool(info.get("needs_action", False))
             dt[i, 0] = float(info.get("dt", 0.0))
             t[i, 0] = float(info.get("t", 0.0))
-        self._deciding = deciding
-        self._noise = self._noise_rng.standard_exponential(self._noise.shape, dtype=np.float32)
-        return self._tensors(deciding)
+        self._draw_noise()
 
-    def _tensors(self, deciding: np.ndarray) -> TensorDictBase:
-        """The group's tensors from the buffers of the last :meth:`_pack`."""
-        S = self.n_agents
-        o, m, dt, t = self._obs, self._amask, self._dt, self._t
+    def _tensors(self) -> TensorDictBase:
+        """The group's tensors (copies) from the buffers."""
         dev = self.device
-        td = TensorDict(
-            {
-                self.group: TensorDict(
-                    {
-                        "observation": torch.from_numpy(o.copy()).to(dev),
-                        "action_mask": torch.from_numpy(m.copy()).to(dev),
-                        "mask": torch.from_numpy(deciding).to(dev),
-                        "dt": torch.from_numpy(dt.copy()).to(dev),
-                        "t": torch.from_numpy(t.copy()).to(dev),
-                        "sample_noise": torch.from_numpy(self._noise.copy()).to(dev),
-                    },
-                    batch_size=(S,),
-                    device=dev,
-                )
-            },
+        return TensorDict(
+            {self.group: TensorDict(_buffer_tensors(self, dev), batch_size=(self.n_agents,), device=dev)},
             batch_size=(),
             device=dev,
         )
-        return td
 
     def close(self, *, raise_if_closed: bool = True) -> None:  # noqa: D401
         try:
             self._env.close()
         finally:
             super().close(raise_if_closed=raise_if_closed)
+
+
+class VectorAsyncMultiAgentEnv(EnvBase):
+    """Several envs of :class:`AsyncMultiAgentEnv`'s contract as one TorchRL env of batch size ``[E]``.
+
+    Every key of :class:`AsyncMultiAgentEnv` gains a leading env dim (``observation [E, S, D]``,
+    ``mask [E, S]``, ``done [E, 1]`` ...). One step steps every env to its own next decision, each
+    exactly as its own :class:`AsyncMultiAgentEnv` would; an env whose episode ended is reset alone
+    (TorchRL's partial reset: the collector's ``"_reset"`` key). What it buys a collector: one policy
+    forward and one pass through TorchRL's step machinery for ``E`` env steps (with tipcue's env, the
+    per-step cost outside the simulation; README, "Performance").
+
+    Seeds: ``set_seed(seed)`` seeds env 0 with ``seed`` and env ``e`` with the seed TorchRL's
+    ``seed_generator`` chains from env ``e - 1``'s (as TorchRL's own ``ParallelEnv`` does), and returns
+    the next seed of the chain, so several vector envs seeded one after the other never share one.
+    Exact resume: :meth:`collection_state` holds every env's :meth:`AsyncMultiAgentEnv.collection_state`.
+
+    Args:
+        envs: the PettingZoo ``ParallelEnv``s (or :class:`AsyncMultiAgentEnv`s around them), at least
+            one, all with the same agents, observation size and actions.
+        group, device: as :class:`AsyncMultiAgentEnv`.
+    """
+
+    def __init__(self, envs, *, group: str = GROUP, device: str | torch.device = "cpu") -> None:
+        envs = list(envs)
+        if not envs:
+            raise ValueError("VectorAsyncMultiAgentEnv needs at least one env")
+        subs = [e if isinstance(e, AsyncMultiAgentEnv) else AsyncMultiAgentEnv(e, group=group, device=device)
+                for e in envs]
+        first = subs[0]
+        for i, e in enumerate(subs[1:], 1):
+            if (e.agent_names, e.obs_dim, e.n_actions) != (first.agent_names, first.obs_dim, first.n_actions):
+                raise ValueError(
+                    f"env {i} has agents {e.agent_names}, {e.obs_dim} observation values and {e.n_actions} actions; "
+                    f"env 0 has {first.agent_names}, {first.obs_dim} and {first.n_actions}: all must be the same"
+                )
+            if e.group != group:
+                raise ValueError(f"env {i}'s group key is {e.group!r}, not {group!r}")
+        self.envs = subs
+        self.group = group
+        self.agent_names = list(first.agent_names)
+        self.n_envs = len(subs)
+        self.n_agents, self.obs_dim, self.n_actions = first.n_agents, first.obs_dim, first.n_actions
+        super().__init__(device=device, batch_size=torch.Size([self.n_envs]))
+        _set_specs(self, (self.n_envs,))
+        # one stacked buffer per quantity; each env writes its row in place (a view)
+        for name in ("_obs", "_amask", "_deciding", "_dt", "_t", "_rew", "_noise"):
+            stacked = np.stack([getattr(e, name) for e in subs])
+            setattr(self, name, stacked)
+            for i, e in enumerate(subs):
+                setattr(e, name, stacked[i])
+        self._terminated = np.zeros((self.n_envs, 1), bool)
+        self._truncated = np.zeros((self.n_envs, 1), bool)
+
+    @property
+    def base_envs(self) -> list:
+        """The wrapped PettingZoo envs."""
+        return [e.base_env for e in self.envs]
+
+    def set_seed(self, seed: int | None = None, static_seed: bool = False) -> int | None:
+        for e in self.envs:
+            seed = e.set_seed(seed, static_seed=static_seed)
+        return seed
+
+    def _set_seed(self, seed: int | None) -> None:  # pragma: no cover - set_seed seeds the envs
+        raise RuntimeError("VectorAsyncMultiAgentEnv seeds its envs in set_seed")
+
+    def _reset(self, tensordict: TensorDictBase | None = None, **kwargs: Any) -> TensorDictBase:
+        which = range(self.n_envs)
+        if tensordict is not None and "_reset" in tensordict.keys():
+            which = tensordict.get("_reset").reshape(self.n_envs).nonzero().flatten().tolist()
+        for i in which:
+            self.envs[i]._reset_buffers()
+        td = self._tensors()
+        false = torch.zeros((self.n_envs, 1), dtype=torch.bool, device=self.device)
+        td.set("done", false)
+        td.set("terminated", false.clone())
+        td.set("truncated", false.clone())
+        return td
+
+    def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
+        act = tensordict.get((self.group, "action")).detach().cpu().numpy().reshape(self.n_envs, self.n_agents)
+        for i, e in enumerate(self.envs):
+            self._terminated[i, 0], self._truncated[i, 0] = e._step_buffers(act[i])
+        td = self._tensors()
+        dev = self.device
+        td.set((self.group, "reward"), torch.from_numpy(self._rew.copy()).to(dev))
+        term, trunc = torch.from_numpy(self._terminated.copy()), torch.from_numpy(self._truncated.copy())
+        td.set("terminated", term.to(dev))
+        td.set("truncated", trunc.to(dev))
+        td.set("done", (term | trunc).to(dev))
+        return td
+
+    def _tensors(self) -> TensorDictBase:
+        E, S, dev = self.n_envs, self.n_agents, self.device
+        return TensorDict(
+            {self.group: TensorDict(_buffer_tensors(self, dev), batch_size=(E, S), device=dev)},
+            batch_size=(E,),
+            device=dev,
+        )
+
+    # -- exact resume ---------------------------------------------------------------------
+    def collection_state(self) -> bytes:
+        """Every env's :meth:`AsyncMultiAgentEnv.collection_state`, in env order."""
+        return pickle.dumps({"vector_version": 1, "envs": [e.collection_state() for e in self.envs]},
+                            protocol=pickle.HIGHEST_PROTOCOL)
+
+    def resume_from(self, state: bytes) -> None:
+        """Make the next reset restore every env's state from ``state`` (a :meth:`collection_state`)."""
+        if not isinstance(state, (bytes, bytearray)):
+            raise ValueError(f"resume_from needs the bytes of collection_state(), got {type(state).__name__}")
+        saved = pickle.loads(bytes(state))
+        if not isinstance(saved, dict) or saved.get("vector_version") != 1:
+            raise ValueError("not the state of a VectorAsyncMultiAgentEnv (from its collection_state)")
+        if len(saved["envs"]) != self.n_envs:
+            raise ValueError(f"the saved state holds {len(saved['envs'])} envs; this vector env has {self.n_envs}")
+        for e, blob in zip(self.envs, saved["envs"]):
+            e.resume_from(blob)
+
+    def close(self, *, raise_if_closed: bool = True) -> None:  # noqa: D401
+        try:
+            for e in self.envs:
+                e.close(raise_if_closed=False)
+        finally:
+            super().close(raise_if_closed=raise_if_closed)
+
+
+def _buffer_tensors(env: "AsyncMultiAgentEnv | VectorAsyncMultiAgentEnv", dev) -> dict[str, torch.Tensor]:
+    """Tensors (copies) of an adapter's buffers, under the group's keys."""
+    return {
+        "observation": torch.from_numpy(env._obs.copy()).to(dev),
+        "action_mask": torch.from_numpy(env._amask.copy()).to(dev),
+        "mask": torch.from_numpy(env._deciding.copy()).to(dev),
+        "dt": torch.from_numpy(env._dt.copy()).to(dev),
+        "t": torch.from_numpy(env._t.copy()).to(dev),
+        "sample_noise": torch.from_numpy(env._noise.copy()).to(dev),
+    }
+
+
+def _set_specs(env: EnvBase, lead: tuple[int, ...]) -> None:
+    """The adapter's specs (module docstring) with the leading batch dims ``lead`` (``()`` for one env,
+    ``(E,)`` for :class:`VectorAsyncMultiAgentEnv`)."""
+    S, D, A, g, dev = env.n_agents, env.obs_dim, env.n_actions, env.group, env.device
+    L = tuple(lead)
+    env.observation_spec = Composite(
+        {
+            g: Composite(
+                observation=Unbounded(shape=(*L, S, D), dtype=torch.float32, device=dev),
+                action_mask=Binary(n=A, shape=(*L, S, A), dtype=torch.bool, device=dev),
+                mask=Binary(n=S, shape=(*L, S), dtype=torch.bool, device=dev),
+                dt=Unbounded(shape=(*L, S, 1), dtype=torch.float64, device=dev),
+                t=Unbounded(shape=(*L, S, 1), dtype=torch.float64, device=dev),
+                sample_noise=Unbounded(shape=(*L, S, A), dtype=torch.float32, device=dev),
+                shape=(*L, S),
+                device=dev,
+            )
+        },
+        shape=L,
+        device=dev,
+    )
+    env.action_spec = Composite(
+        {g: Composite(action=Categorical(n=A, shape=(*L, S), dtype=torch.int64, device=dev), shape=(*L, S), device=dev)},
+        shape=L,
+        device=dev,
+    )
+    env.reward_spec = Composite(
+        {g: Composite(reward=Unbounded(shape=(*L, S, 1), dtype=torch.float64, device=dev), shape=(*L, S), device=dev)},
+        shape=L,
+        device=dev,
+    )
+    env.done_spec = Composite(
+        done=Categorical(n=2, shape=(*L, 1), dtype=torch.bool, device=dev),
+        terminated=Categorical(n=2, shape=(*L, 1), dtype=torch.bool, device=dev),
+        truncated=Categorical(n=2, shape=(*L, 1), dtype=torch.bool, device=dev),
+        shape=L,
+        device=dev,
+    )

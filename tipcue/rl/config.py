@@ -44,6 +44,8 @@ class PPOConfig:
     env_options: dict = _f({}, "extra env config fields, KEY=VALUE (repeatable)")
     # collection
     workers: int = _f(0, "collector processes (MultiSyncCollector); 0 = collect in the main process")
+    envs_per_worker: int = _f(1, "envs each collector steps together, one policy forward for all "
+                              "(tipcue.rl.adapter.VectorAsyncMultiAgentEnv); 1 = one env")
     backend: str = _f("local", "'local' (this machine) or 'ray' (TorchRL RayCollector)")
     ray_address: str | None = _f(None, "ray: cluster address (e.g. 'auto' or 'ray://host:10001'); none = local Ray")
     ray_collectors: int = _f(2, "ray: number of remote collectors")
@@ -215,6 +217,7 @@ def _validate(cfg: PPOConfig) -> None:
     check(cfg.env in ("toy", "tipcue"), "env", "'toy' or 'tipcue'")
     check(cfg.backend in ("local", "ray"), "backend", "'local' or 'ray'")
     check(cfg.workers >= 0, "workers", ">= 0")
+    check(cfg.envs_per_worker >= 1, "envs_per_worker", ">= 1")
     check(cfg.frames_per_batch >= 1, "frames_per_batch", ">= 1")
     check(cfg.total_frames >= 1, "total_frames", ">= 1")
     check(len(cfg.hidden) >= 1 and all(h > 0 for h in cfg.hidden), "hidden", "positive sizes")

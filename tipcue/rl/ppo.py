@@ -2,8 +2,8 @@
 
 One iteration::
 
-    batch  = collector.next()              # [W, T] env steps (TorchRL collector, W envs)
-    table  = sequencer(batch)              # [W*S, K] per-agent decisions, carry-over kept
+    batch  = collector.next()              # [W*E, T] env steps (W collectors of E envs each)
+    table  = sequencer(batch)              # [W*E*S, K] per-agent decisions, carry-over kept
     (checkpoint here, holding `table`, every `checkpoint_every` batches)
     V, V'  = value(obs), value(next_obs)   # no grad
     A, G   = semi_mdp_gae(...)             # gamma ** dt per decision
@@ -12,7 +12,9 @@ One iteration::
 
 Collection: in the main process (``workers=0``, TorchRL ``Collector``), in ``workers``
 processes (``MultiSyncCollector``, picklable :class:`~tipcue.rl.envs.EnvFactory`), or on a Ray
-cluster (``backend="ray"``, TorchRL ``RayCollector``). All give ``[W, T]`` batches.
+cluster (``backend="ray"``, TorchRL ``RayCollector``). Each collector steps ``envs_per_worker``
+envs together (:class:`~tipcue.rl.adapter.VectorAsyncMultiAgentEnv`: one policy forward per step
+for all of them); the batch is one row per env, ``[W*E, T]`` (``W`` = 1 in the main process).
 
 Resume. A checkpoint is taken *after* collecting batch ``k`` and *before* training on it, and
 holds that batch's decision table with the model, optimizer, RNG states and counters; the end of
@@ -25,7 +27,7 @@ processes or Ray actors while they wait for the next batch; the resumed run buil
 around envs that restore those states, so it continues the same episodes and collects the same
 batches as a run that was never stopped (test_rl_exact_resume), and the decisions carried over at
 the checkpoint complete. Without it (or when the collector layout changed: another ``workers``,
-``backend`` or ``ray_collectors``), collection restarts with fresh episodes seeded from ``seed``
+``envs_per_worker``, ``backend`` or ``ray_collectors``), collection restarts with fresh episodes seeded from ``seed``
 and the resume count, and the carried decisions are dropped (``seq/dropped_on_resume``; at most
 one per agent and env). Logs are cut back to the checkpoint's step so curves do not double up.
 """
@@ -78,7 +80,8 @@ def env_options(cfg: PPOConfig) -> dict[str, Any]:
 
 
 def env_factory(cfg: PPOConfig, seed: int | None = None) -> EnvFactory:
-    return EnvFactory(cfg.env, env_options(cfg), seed)
+    """One collector's env: ``cfg.envs_per_worker`` envs stepped together when above 1."""
+    return EnvFactory(cfg.env, env_options(cfg), seed, n_envs=cfg.envs_per_worker)
 
 
 def share_rewards(batch: TensorDictBase, sharing: float) -> TensorDictBase:
@@ -274,11 +277,11 @@ class PPOTrainer:
         }
 
     def collector_layout(self) -> list:
-        """What a saved env state belongs to: the backend and its number of envs."""
+        """What a saved env state belongs to: the backend, its number of collectors and (where above
+        1) the envs each steps together; a layout saved before ``envs_per_worker`` existed is of 1."""
         cfg = self.cfg
-        if cfg.backend == "ray":
-            return ["ray", int(cfg.ray_collectors)]
-        return ["local", int(cfg.workers)]
+        layout = ["ray", int(cfg.ray_collectors)] if cfg.backend == "ray" else ["local", int(cfg.workers)]
+        return layout + ([int(cfg.envs_per_worker)] if cfg.envs_per_worker > 1 else [])
 
     def _collection_state(self) -> dict | None:
         """Every collector env's state (``save_env_state``), or None without a running collector.
@@ -340,6 +343,11 @@ class PPOTrainer:
             return self._in_process_collector(seed)
         return self._worker_collector(seed)
 
+    def _frames_per_batch(self, n_collectors: int) -> int:
+        """``frames_per_batch`` rounded down to a multiple of all the envs (at least one step of each)."""
+        n = n_collectors * self.cfg.envs_per_worker
+        return max(n, self.cfg.frames_per_batch // n * n)
+
     def _env_factories(self, seed: int, n: int) -> list[EnvFactory]:
         factories = [env_factory(self.cfg, seed + i) for i in range(n)]
         if self.resume_env_states is not None:
@@ -356,7 +364,7 @@ class PPOTrainer:
         col = RayCollector(
             self._env_factories(seed, n),
             policy=self.actor,
-            frames_per_batch=max(n, cfg.frames_per_batch // n * n),
+            frames_per_batch=self._frames_per_batch(n),
             total_frames=1 << 62,  # RayCollector has no "unbounded" (-1); we stop ourselves
             collector_class=Collector,
             collector_kwargs={"auto_register_policy_transforms": False},
@@ -382,7 +390,7 @@ class PPOTrainer:
         col = Collector(
             self._env_factories(seed, 1)[0](),
             self.actor,
-            frames_per_batch=cfg.frames_per_batch,
+            frames_per_batch=self._frames_per_batch(1),
             total_frames=-1,
             auto_register_policy_transforms=False,
         )
@@ -400,7 +408,7 @@ class PPOTrainer:
         col = MultiSyncCollector(
             self._env_factories(seed, W),
             self.actor,
-            frames_per_batch=max(W, cfg.frames_per_batch // W * W),
+            frames_per_batch=self._frames_per_batch(W),
             total_frames=-1,
             cat_results="stack",
             auto_register_policy_transforms=False,
@@ -645,8 +653,8 @@ class PPOTrainer:
                 # The env steps in this process while collecting (see tipcue.rl.process).
                 with torch_threads(cfg.collect_threads if in_process else cfg.threads, after=cfg.threads):
                     batch = self._next_batch(it)
-                if batch.ndim == 1:
-                    batch = batch.unsqueeze(0)
+                # [T] (one env), [E, T] (one vector env), [W, T] or [W, E, T] (W collectors): one row per env
+                batch = batch.reshape(-1, batch.shape[-1])
                 collect_s = time.perf_counter() - t0
                 table = self.sequencer(share_rewards(batch, cfg.reward_sharing))
                 finished = self.tracker(batch)
