@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 import tipcue
+from tipcue.env.events import FAILED_ALREADY_IMAGED
 from tipcue.policies import make_policy
 from tipcue.rollout import run_episode
 
@@ -109,6 +110,39 @@ def test_scan_ground_track_is_the_ephemeris_rotated_to_earth_fixed():
         got = np.empty((t.size, 3))
         _instants.scan_ground_track(eph.grid, eph.step_s, t, s, sim.theta0_rad, got)
         np.testing.assert_allclose(got, want, rtol=0.0, atol=1e-6)  # metres; bit for bit where libm is numpy's
+
+
+def test_free_communication_broadcasts_in_the_compiled_loop(monkeypatch):
+    """With free communication the compiled loop makes the broadcasts itself (news, upcoming lists,
+    give-ups) and runs on; where the upcoming lists might lack room for the news (an initial
+    capacity of 1 makes that frequent) it leaves the broadcast to Python. Either way the episode is
+    the Python loop's."""
+    from tipcue.env.core import TipCueSimulation
+    from tipcue.mission import upcoming
+
+    in_python = []
+    original = TipCueSimulation._broadcast
+    monkeypatch.setattr(TipCueSimulation, "_broadcast", lambda self, t: (in_python.append(t), original(self, t)))
+    # a string's neighbours share targets: greedy-priority's choices collide, and the late ones give up
+    fields = dict(constellation="string", n_satellites=6, comm="free", target_rate_per_hour=1000.0, episode_orbits=2.0)
+    tables_py, state_py, sim_py = _play(fields, "numba-pyloop", "greedy-priority")
+    n_py = len(in_python)
+    assert n_py == sim_py.knowledge.broadcasts == sim_py.k_final // sim_py._k_comm
+    assert (tables_py["failures"]["reason"] == FAILED_ALREADY_IMAGED).sum() > 20  # give-ups happened
+    in_python_by_capacity = {}
+    for capacity in (upcoming._INITIAL_CAPACITY, 1):
+        monkeypatch.setattr(upcoming, "_INITIAL_CAPACITY", capacity)
+        in_python.clear()
+        tables_c, state_c, sim = _play(fields, "numba", "greedy-priority")
+        for table in tables_py:
+            assert (tables_c[table] == tables_py[table]).all(), (capacity, table)
+        for key in state_py:
+            np.testing.assert_array_equal(state_c[key], state_py[key], err_msg=f"{capacity}: {key}")
+        assert sim.knowledge.broadcasts == n_py
+        in_python_by_capacity[capacity] = len(in_python)
+    # most in the loop (those at a scan's completion are Python's); more in Python where room lacks
+    assert 0 < in_python_by_capacity[64] < n_py / 2
+    assert in_python_by_capacity[1] > in_python_by_capacity[64]
 
 
 def test_the_compiled_loops_observations_are_the_python_loops():

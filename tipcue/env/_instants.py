@@ -42,11 +42,13 @@ from ..attitude._kernels import (
     advance_loop,
     body_frames,
 )
-from ..mission.upcoming import first_rows_into, remove_held
+from ..mission.comm import _deliver
+from ..mission.upcoming import _apply_news, first_rows_into, remove_held
 from ..orbit._compiled import hermite_state, hermite_weights, states_at_times
 from ..orbit.constants import OMEGA_EARTH_RAD_S
 from .actions import (
     _IDLE,
+    _IMAGE,
     IMAGES_NOW,
     MASKED_ENDS,
     NEVER,
@@ -60,14 +62,17 @@ from .actions import (
     _start_masked_row,
     _start_scan_row,
 )
-from .events import FAILED_MASKED, FAILED_WINDOW_CLOSED, FAILURE_CODE
+from .events import FAILED_ALREADY_IMAGED, FAILED_MASKED, FAILED_WINDOW_CLOSED, FAILURE_CODE
 from .observation import _observation_kernel
 
 AT_EVENT, DECIDE, NEED_ROOM, DIVERGED, OBSERVED = 0, 1, 2, 3, 4
-#: counts[] slots: rows of the images and failures buffers, pending imaged news, the attitude status.
-N_IMAGES, N_FAILURES, N_NEWS, ATTITUDE_STATUS = 0, 1, 2, 3
+#: counts[] slots: rows of the images and failures buffers, pending imaged news, the attitude status,
+#: the broadcasts the loop made, pending known news.
+N_IMAGES, N_FAILURES, N_NEWS, ATTITUDE_STATUS, N_BROADCASTS, N_KNOWN_NEWS = 0, 1, 2, 3, 4, 5
+N_COUNTS = 6
 _WINDOW_CLOSED_CODE = FAILURE_CODE[FAILED_WINDOW_CLOSED]
 _MASKED_CODE = FAILURE_CODE[FAILED_MASKED]
+_ALREADY_IMAGED_CODE = FAILURE_CODE[FAILED_ALREADY_IMAGED]
 
 
 @numba.njit(cache=True, nogil=True)
@@ -149,10 +154,46 @@ def _take_images(t, flags, kind, k_end, act_target, deciding, priority, first_im
 
 
 @numba.njit(cache=True, nogil=True)
+def _broadcast_free(t, kind, k_end, act_target, deciding, known, imaged, news_sender, news_target, known_sender,
+                    known_target, upcoming, fail_f, fail_i, counts):  # fmt: skip
+    """The broadcast instant's events with free communication, as the Python loop's ``_clock_events``
+    has them (``TipCueSimulation._broadcast``, then ``_give_up_imaged_targets``): every satellite's
+    pending news to every other one, imaged before known, the upcoming lists take it, then the imaging
+    satellites that now know their target imaged give up. False (nothing done) when the lists might
+    lack room for the news: the Python side does that broadcast."""
+    rows, n_up = upcoming[0], upcoming[1]
+    n_sat = kind.size
+    n_imaged, n_known = counts[N_NEWS], counts[N_KNOWN_NEWS]
+    most = 0
+    for r in range(n_sat):
+        most = max(most, n_up[r])
+    if most + n_known > rows.shape[1]:  # a bound on what _apply_news needs
+        return False
+    counts[N_BROADCASTS] += 1
+    if n_imaged > 0 or n_known > 0:
+        links = np.ones((n_sat, n_sat), dtype=np.bool_)
+        for r in range(n_sat):
+            links[r, r] = False
+        img_off, img_t = _deliver(links, known, imaged, news_sender[:n_imaged], news_target[:n_imaged], True)
+        kn_off, kn_t = _deliver(links, known, imaged, known_sender[:n_known], known_target[:n_known], False)
+        counts[N_NEWS] = 0
+        counts[N_KNOWN_NEWS] = 0
+        (up_rows, up_n, up_row_of, up_next_close, win_target, win_close, pair_key, pair_close, pair_order,
+         n_targets) = upcoming  # fmt: skip
+        _apply_news(up_rows, up_n, up_row_of, up_next_close, win_target, win_close, pair_key, pair_close, pair_order,
+                    n_targets, img_off, img_t, kn_off, kn_t, t)  # fmt: skip
+    for s in range(n_sat):
+        if kind[s] == _IMAGE and imaged[s, act_target[s]]:
+            _log_failure(t, s, act_target[s], _ALREADY_IMAGED_CODE, fail_f, fail_i, counts, N_FAILURES)
+            _end_action(s, kind, k_end, deciding)
+    return True
+
+
+@numba.njit(cache=True, nogil=True)
 def run_to_event(k, k_clock, tc, warmup_k, active_k, scan_tol_mrp, kind, k_start, k_end, k_open, k_last, act_target,
                  scanned_k, n_scanned, attitude, rec_scratch, deciding, flags, stop_from, priority, first_image_time_s,
                  image_count, total_reward, known, imaged, news_sender, news_target, upcoming, first_imager, rewards,
-                 img_f, img_i, fail_f, fail_i, counts, observation):  # fmt: skip
+                 img_f, img_i, fail_f, fail_i, counts, observation, broadcast):  # fmt: skip
     """Advance from instant ``k`` (handled) and handle the instants reached until an event (see the
     module's docstring); returns ``(k, status)``. ``attitude`` is
     :meth:`tipcue.attitude.AttitudeSim.compiled_loop_arguments`; ``rec_scratch [R, S, N_REC]`` room
@@ -163,10 +204,16 @@ def run_to_event(k, k_clock, tc, warmup_k, active_k, scan_tol_mrp, kind, k_start
     ``observation`` = ``(observe, obs [S, D], mask [S, N + 1], obs_rows [S, N], window_target,
     window_t_open_s, window_t_close_s, target_ecef_m, priority)``: with ``observe``, a
     :data:`DECIDE` return has written the deciding satellites' rows of ``obs``, ``mask`` and
-    ``obs_rows`` (:func:`observe_into`; Table 1 observations only) and returns :data:`OBSERVED`."""
+    ``obs_rows`` (:func:`observe_into`; Table 1 observations only) and returns :data:`OBSERVED`.
+
+    ``broadcast`` = ``(k_comm, k_final, known_sender, known_target)``: with ``k_comm > 0`` (free
+    communication every ``k_comm`` instants, no frames) a broadcast instant before ``k_final`` that
+    is ``k_clock`` and has no scan completion is handled here (:func:`_broadcast_free`, the pending
+    known news in ``known_*[:counts[N_KNOWN_NEWS]]``) and the loop goes on to the next one."""
     (fn_addr, m_addr, d_addr, n_sub, qpos, qvel, ctrl, t0, k_att0, att_tc, theta0, eph, eph_h, modes, target_ecef,
      hold_sigma, z, z_new, out, params) = attitude  # fmt: skip
     up_rows, up_n, up_row_of, up_next_close, _, win_close, _, _, _, _ = upcoming
+    k_comm, k_final, known_sender, known_target = broadcast
     n_sat = kind.size
     no_rec = np.zeros((0, n_sat, N_REC))
     settled = np.empty(n_sat, dtype=np.bool_)
@@ -226,7 +273,11 @@ def run_to_event(k, k_clock, tc, warmup_k, active_k, scan_tol_mrp, kind, k_start
             if happening & SCAN_ENDS:
                 return k, AT_EVENT
         if k >= k_clock:
-            return k, AT_EVENT
+            if not (k_comm > 0 and k < k_final and k % k_comm == 0
+                    and _broadcast_free(t, kind, k_end, act_target, deciding, known, imaged, news_sender, news_target,
+                                        known_sender, known_target, upcoming, fail_f, fail_i, counts)):  # fmt: skip
+                return k, AT_EVENT
+            k_clock = min(k_final, (k // k_comm + 1) * k_comm)
         for s in range(n_sat):
             if deciding[s]:
                 if observation[0]:

@@ -415,27 +415,36 @@ class TipCueSimulation:
         obs, mask = observe_buffers if observe_buffers is not None else self._no_observation()
         observation = (observe_buffers is not None, obs, mask, self._obs_rows, w.target, w.t_open_s, w.t_close_s,
                        self.targets.r_ecef_m, self.targets.priority)  # fmt: skip
+        # Free communication's broadcasts in the loop too (range needs the positions, frames and the
+        # oracle's reveals are Python's): the loop may then run to the episode's end.
+        k_comm = self._k_comm if (self.config.comm == "free" and not self._oracle and not self.frame_period_k) else 0
         while True:
             # Fetched at every call: a scan's completion or a broadcast may grow the lists' arrays.
             upcoming = up.kernel_arrays()
             k_clock = self._next_clock_event()
             news_sender, news_target = kn.reserve_news("imaged", 0)
-            counts[0] = images.n
-            counts[1] = failures.n
-            counts[2] = kn.n_pending("imaged")
+            known_sender, known_target = kn.reserve_news("known", 0)
+            counts[_instants.N_IMAGES] = images.n
+            counts[_instants.N_FAILURES] = failures.n
+            counts[_instants.N_NEWS] = kn.n_pending("imaged")
+            counts[_instants.N_BROADCASTS] = 0
+            counts[_instants.N_KNOWN_NEWS] = kn.n_pending("known")
             total_reward[0] = 0.0
             k_in = self.k
             k, status = _instants.run_to_event(
                 k_in, k_clock, self.control_period_s, p.warmup_k, p.active_k, self._scan_tol_mrp, acts.kind,
                 acts.k_start, acts.k_end, acts.k_open, acts.k_last, acts.target, acts._scanned_k, acts.n_scanned,
-                self.attitude.compiled_loop_arguments(k_clock - k_in), rec_scratch, self.deciding, flags, stop_from,
-                ledger.priority, ledger.first_image_time_s, ledger.image_count, total_reward, kn.known, kn.imaged,
-                news_sender, news_target, upcoming, self.first_imager, rewards, images.floats, images.ints,
-                failures.floats, failures.ints, counts, observation,
+                self.attitude.compiled_loop_arguments((self.k_final if k_comm else k_clock) - k_in), rec_scratch,
+                self.deciding, flags, stop_from, ledger.priority, ledger.first_image_time_s, ledger.image_count,
+                total_reward, kn.known, kn.imaged, news_sender, news_target, upcoming, self.first_imager, rewards,
+                images.floats, images.ints, failures.floats, failures.ints, counts, observation,
+                (k_comm, self.k_final, known_sender, known_target),
             )  # fmt: skip
             self.k = k
             images.n, failures.n = int(counts[_instants.N_IMAGES]), int(counts[_instants.N_FAILURES])
             kn.set_n_pending("imaged", int(counts[_instants.N_NEWS]))
+            kn.set_n_pending("known", int(counts[_instants.N_KNOWN_NEWS]))
+            kn.broadcasts += int(counts[_instants.N_BROADCASTS])
             ledger.total_reward += float(total_reward[0])
             self.attitude.advanced(k - k_in, int(counts[_instants.ATTITUDE_STATUS]))  # raises if it diverged
             if status == _instants.OBSERVED:
@@ -457,14 +466,14 @@ class TipCueSimulation:
     def _loop_scratch(self) -> tuple:
         """The compiled loop's scratch arrays, made once per simulation (not copied): room for the
         attitude record of one advance (a scan's length: longer advances, rare, allocate their
-        own), ``stop_from [S]``, the action bits ``[S]``, the fill counts ``[4]``, a reward sum ``[1]``."""
+        own), ``stop_from [S]``, the action bits ``[S]``, the fill counts ``[N_COUNTS]``, a reward sum ``[1]``."""
         scratch = self.__dict__.get("_scratch")
         if scratch is None:
             n = self.n_satellites
             rows = max(self.scan_phases.duration_k, self._k_comm) + 1
             scratch = self._scratch = (
                 np.empty((rows, n, N_REC)), np.empty(n, dtype=np.int64), np.zeros(n, dtype=np.uint8),
-                np.zeros(4, dtype=np.int64), np.zeros(1),
+                np.zeros(_instants.N_COUNTS, dtype=np.int64), np.zeros(1),
             )  # fmt: skip
         return scratch
 
