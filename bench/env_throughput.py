@@ -10,8 +10,12 @@ policy's own time, over the floor (the faster of two floor runs, before and afte
 and ``env_x_floor_cpu`` the same in CPU seconds. ``--policy greedy`` is the decision-heavy case (7,000-9,000
 decisions in a 15-orbit Ring-6 episode); ``random`` decides rarely. ``--soak N`` instead runs N
 consecutive episodes (``--soak-orbits`` each) in one process and reports the RSS growth.
+``--warmup-orbits W`` first plays a W-orbit episode of the same case (another seed) in the child
+process, so that the compiled kernels are loaded (numba's cache: a few ms each at first call) before
+the timed episode: the per-episode cost of a process that plays many, as training does (default 0:
+the timed episode pays them, as the first episode of a process does).
 
-    python bench/env_throughput.py [--sats 1 6 36] [--repeats 3] [--policy random|greedy] [--seed 0]
+    python bench/env_throughput.py [--sats 1 6 36] [--repeats 3] [--policy random|greedy] [--seed 0] [--warmup-orbits 0.3]
     python bench/env_throughput.py --soak 50 --soak-orbits 1
 """
 
@@ -50,12 +54,15 @@ def mujoco_floor_s(n_sat: int, n_steps: int) -> tuple[float, float]:
     return time.perf_counter() - t0, time.process_time() - c0
 
 
-def one_case(n_sat: int, policy_name: str, orbits: float, rate: float, seed: int) -> dict:
+def one_case(n_sat: int, policy_name: str, orbits: float, rate: float, seed: int, warmup_orbits: float = 0.0) -> dict:
     from tipcue.benchmark.runner import TimedPolicy
     from tipcue.env import EnvConfig, TipCueParallelEnv
     from tipcue.policies import make_policy
     from tipcue.rollout import run_episode
 
+    if warmup_orbits > 0:  # load the compiled kernels before anything is timed
+        warm = EnvConfig(n_satellites=n_sat, target_rate_per_hour=rate, episode_orbits=warmup_orbits)
+        run_episode(TipCueParallelEnv(warm), make_policy(policy_name, seed=seed + 1), seed=seed + 1)
     t0 = time.perf_counter()
     config = EnvConfig(n_satellites=n_sat, target_rate_per_hour=rate, episode_orbits=orbits)
     env = TipCueParallelEnv(config)
@@ -86,6 +93,7 @@ def one_case(n_sat: int, policy_name: str, orbits: float, rate: float, seed: int
         # CPU time (less sensitive to a shared host's other work; the policy's wall time is its CPU)
         "env_x_floor_cpu": round((cpu - policy.wall_s) / floor_cpu, 2),
         "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0, 1),
+        "warmup_orbits": warmup_orbits,
     }
 
 
@@ -115,13 +123,16 @@ def main() -> None:
     parser.add_argument("--rate", type=float, default=1000.0)
     parser.add_argument("--seed", type=int, default=None,
                         help="every repeat plays this episode seed (default: repeat i plays seed i)")
+    parser.add_argument("--warmup-orbits", type=float, default=0.0,
+                        help="play an episode of this many orbits (another seed) before the timed one (0: none)")
     parser.add_argument("--soak", type=int, default=0, help="episodes of the soak test (0: no soak)")
     parser.add_argument("--soak-orbits", type=float, default=1.0)
     parser.add_argument("--soak-sats", type=int, default=6)
     parser.add_argument("--child", nargs=2, metavar=("S", "SEED"), help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.child:
-        print(json.dumps(one_case(int(args.child[0]), args.policy, args.orbits, args.rate, int(args.child[1]))))
+        print(json.dumps(one_case(int(args.child[0]), args.policy, args.orbits, args.rate, int(args.child[1]),
+                                  args.warmup_orbits)))
         return
     if args.soak:
         print(json.dumps(soak(args.soak, args.soak_orbits, args.soak_sats)))
@@ -132,7 +143,7 @@ def main() -> None:
             out = subprocess.run(
                 [sys.executable, __file__, "--child", str(n_sat), str(rep if args.seed is None else args.seed),
                  "--policy", args.policy,
-                 "--orbits", str(args.orbits), "--rate", str(args.rate)],
+                 "--orbits", str(args.orbits), "--rate", str(args.rate), "--warmup-orbits", str(args.warmup_orbits)],
                 check=True, capture_output=True, text=True, env=dict(os.environ),
             )
             runs.append(json.loads(out.stdout.strip().splitlines()[-1]))
