@@ -155,6 +155,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         frames_per_batch=2048,
         total_frames=250_000,
         workers=2,
+        envs_per_worker=4,  # one policy forward per 4 env steps (bench/rl_collect_throughput.py)
         checkpoint_every=10,
         eval_episodes=10,
     ),

@@ -238,7 +238,7 @@ class PPOTrainer:
         self.logger = None
         self.dropped_on_resume = 0
         self.resume_env_states: list[bytes] | None = None  # set by run() for an exact resume
-        self.collector_nodes: list[str] = []  # ray: the node of each remote collector (batch row order)
+        self.collector_nodes: list[str] = []  # ray: the node of each remote collector (its envs: batch rows w*E ..)
         self.resume_note = ""
         if self.state_in is not None:
             self._load(self.state_in)
