@@ -13,7 +13,8 @@ sets and news, its upcoming list, the log), scanned instants, windows closed wit
 masked actions ending. It returns at the first instant at which some satellite must decide, a scan
 completes (the Python side completes it: geometry, reveal, knowledge) or the clock event ``k_clock``
 (a broadcast, a frame, the episode's end) comes, with the instant's own handling done; the rest of
-that instant is Python's. The order of the handlers and of the rows each appends is the Python
+that instant is Python's. A free-communication broadcast it makes itself when nothing else happens
+at its instant (:func:`_broadcast_free`: the news, the upcoming lists, the give-ups) and runs on. The order of the handlers and of the rows each appends is the Python
 loop's; ``tests/test_eventlog_identity.py`` holds both to the recorded episodes.
 
 Statuses: :data:`AT_EVENT` (instant ``k`` handled, a scan completes there or it is ``k_clock``),

@@ -401,15 +401,16 @@ class TipCueSimulation:
 
     def _run_compiled(self, rewards: np.ndarray, observe_buffers=None) -> bool:
         """:meth:`run` through the compiled loop (:func:`tipcue.env._instants.run_to_event`): the
-        advances and the instants' images, closed windows and masked ends there; the rest of an
-        event's instant (scan completions, broadcasts, frames, the end) here, in
-        :meth:`_process_instant`'s order. With ``observe_buffers`` ``(obs, mask)``, True when the
-        loop also wrote the deciding satellites' observations there."""
+        advances and the instants' images, closed windows and masked ends there, and free
+        communication's broadcasts at instants with nothing else; the rest of an event's instant
+        (scan completions, the other broadcasts, frames, the end) here, in :meth:`_process_instant`'s
+        order. With ``observe_buffers`` ``(obs, mask)``, True when the loop also wrote the deciding
+        satellites' observations there."""
         n = self.n_satellites
         acts, kn, up, ledger, log = self.actions, self.knowledge, self.upcoming, self.ledger, self.log
         images, failures = log.rows["images"], log.rows["failures"]
         rec_scratch, stop_from, flags, counts, total_reward = self._loop_scratch()
-        counts[3] = 0
+        counts[_instants.ATTITUDE_STATUS] = 0
         p = self.scan_phases
         w = self.windows
         obs, mask = observe_buffers if observe_buffers is not None else self._no_observation()
