@@ -59,69 +59,75 @@ def _check_batch(acts: np.ndarray, n_deciding: int) -> None:
 def play_episode(env, policy: Policy, seed: int | None = None, *, stop_at_t_s: float | None = None,
                  on_step: Callable[[dict], None] | None = None) -> EpisodePlay:
     """Reset ``env`` with ``seed`` and play ``policy`` until the episode ends (or, with ``stop_at_t_s``,
-    until the simulation time reaches it); ``on_step(infos)`` after every step."""
+    until the simulation time reaches it); ``on_step(infos)`` after every step.
+
+    tipcue's own env (without ``on_step``) is played through its array step (``reset_arrays`` /
+    ``step_arrays``: the policy gets the same batches, the env the same actions), any other through
+    the PettingZoo dicts."""
     from .parallel import has_array_step
 
-    if on_step is None and has_array_step(env):
-        return _play_arrays(env, policy, seed, stop_at_t_s)
+    driver = _ArraySteps(env, policy) if on_step is None and has_array_step(env) else _DictSteps(env, policy, on_step)
     t0 = time.perf_counter()
-    obs, infos = env.reset(seed=seed)
+    driver.reset(seed)
     reset_wall_s = time.perf_counter() - t0
-    agents = list(env.possible_agents)
     steps = decisions = 0
     reward = t_s = 0.0
     terminated = finished = False
     while env.agents:
         if stop_at_t_s is not None and t_s >= stop_at_t_s:
             break
-        actions = decide(policy, obs, infos, agents)
-        decisions += len(actions)
-        obs, rew, term, trunc, infos = env.step(actions)
+        n_decided, step_reward, t_s, ended, terminated = driver.step()
+        decisions += n_decided
         steps += 1
-        reward += float(sum(rew.values()))
-        t_s = max(float(infos[a]["t"]) for a in infos)
-        if on_step is not None:
-            on_step(infos)
-        if any(term.values()) or any(trunc.values()):
-            terminated = any(term.values())
+        reward += step_reward
+        if ended:
             finished = True
             break
     else:
         finished = True
-    return EpisodePlay(steps=steps, decisions=decisions, reward=reward, t_s=t_s, n_agents=len(agents),
+    return EpisodePlay(steps=steps, decisions=decisions, reward=reward, t_s=t_s, n_agents=len(env.possible_agents),
                        terminated=terminated, finished=finished, reset_wall_s=reset_wall_s,
                        wall_s=time.perf_counter() - t0)
 
 
-def _play_arrays(env, policy: Policy, seed, stop_at_t_s) -> EpisodePlay:
-    """:func:`play_episode` through ``reset_arrays`` / ``step_arrays``: the policy gets the same
-    batches (the deciding agents' rows, agent order), the env the same actions."""
-    t0 = time.perf_counter()
-    out = env.reset_arrays(seed=seed)
-    reset_wall_s = time.perf_counter() - t0
-    n_agents = len(env.possible_agents)
-    actions = np.zeros(n_agents, dtype=np.int64)
-    steps = decisions = 0
-    reward = t_s = 0.0
-    finished = False
-    while env.agents:
-        if stop_at_t_s is not None and t_s >= stop_at_t_s:
-            break
+class _DictSteps:
+    """:func:`play_episode`'s steps through the PettingZoo dicts."""
+
+    def __init__(self, env, policy: Policy, on_step):
+        self.env, self.policy, self.on_step = env, policy, on_step
+        self.agents = list(env.possible_agents)
+
+    def reset(self, seed) -> None:
+        self.obs, self.infos = self.env.reset(seed=seed)
+
+    def step(self) -> tuple[int, float, float, bool, bool]:
+        """``(decisions, reward, t_s, ended, terminated)`` of one step."""
+        actions = decide(self.policy, self.obs, self.infos, self.agents)
+        self.obs, rew, term, trunc, infos = self.env.step(actions)
+        self.infos = infos
+        t_s = max(float(infos[a]["t"]) for a in infos)
+        if self.on_step is not None:
+            self.on_step(infos)
+        terminated = any(term.values())
+        return len(actions), float(sum(rew.values())), t_s, terminated or any(trunc.values()), terminated
+
+
+class _ArraySteps:
+    """:func:`play_episode`'s steps through ``reset_arrays`` / ``step_arrays`` (tipcue's env)."""
+
+    def __init__(self, env, policy: Policy):
+        self.env, self.policy = env, policy
+        self.actions = np.zeros(len(env.possible_agents), dtype=np.int64)
+
+    def reset(self, seed) -> None:
+        self.out = self.env.reset_arrays(seed=seed)
+
+    def step(self) -> tuple[int, float, float, bool, bool]:
+        out = self.out
         need = out.needs_action.nonzero()[0]
         if need.size:
-            acts = np.asarray(policy(out.observation[need], {"action_mask": out.action_mask[need]}))
+            acts = np.asarray(self.policy(out.observation[need], {"action_mask": out.action_mask[need]}))
             _check_batch(acts, need.size)
-            actions[need] = acts
-            decisions += need.size
-        out = env.step_arrays(actions)
-        steps += 1
-        reward += float(sum(out.reward.tolist()))
-        t_s = out.t_s
-        if out.truncated:
-            finished = True
-            break
-    else:
-        finished = True
-    return EpisodePlay(steps=steps, decisions=decisions, reward=reward, t_s=t_s, n_agents=n_agents,
-                       terminated=False, finished=finished, reset_wall_s=reset_wall_s,
-                       wall_s=time.perf_counter() - t0)
+            self.actions[need] = acts
+        out = self.out = self.env.step_arrays(self.actions)
+        return int(need.size), float(sum(out.reward.tolist())), out.t_s, bool(out.truncated), False
