@@ -14,8 +14,8 @@ masked actions ending. It returns at the first instant at which some satellite m
 completes (the Python side completes it: geometry, reveal, knowledge) or the clock event ``k_clock``
 (a broadcast, a frame, the episode's end) comes, with the instant's own handling done; the rest of
 that instant is Python's. A free-communication broadcast it makes itself when nothing else happens
-at its instant (:func:`_broadcast_free`: the news, the upcoming lists, the give-ups) and runs on. The order of the handlers and of the rows each appends is the Python
-loop's; ``tests/test_eventlog_identity.py`` holds both to the recorded episodes.
+at its instant (:func:`_broadcast_free`: the news, the upcoming lists, the give-ups) and runs on.
+The order of the handlers and of the rows each appends is the Python loop's; ``tests/test_eventlog_identity.py`` holds both to the recorded episodes.
 
 Statuses: :data:`AT_EVENT` (instant ``k`` handled, a scan completes there or it is ``k_clock``),
 :data:`DECIDE` (instant ``k`` handled, only decisions are left of it; :data:`OBSERVED`: and the
@@ -156,12 +156,13 @@ def _take_images(t, flags, kind, k_end, act_target, deciding, priority, first_im
 
 @numba.njit(cache=True, nogil=True)
 def _broadcast_free(t, kind, k_end, act_target, deciding, known, imaged, news_sender, news_target, known_sender,
-                    known_target, upcoming, fail_f, fail_i, counts):  # fmt: skip
+                    known_target, links, upcoming, fail_f, fail_i, counts):  # fmt: skip
     """The broadcast instant's events with free communication, as the Python loop's ``_clock_events``
     has them (``TipCueSimulation._broadcast``, then ``_give_up_imaged_targets``): every satellite's
-    pending news to every other one, imaged before known, the upcoming lists take it, then the imaging
-    satellites that now know their target imaged give up. False (nothing done) when the lists might
-    lack room for the news: the Python side does that broadcast."""
+    pending news to those its row of ``links`` (``Knowledge.links``) reaches, imaged before known,
+    the upcoming lists take it, then the imaging satellites that now know their target imaged give
+    up. False (nothing done) when the lists might lack room for the news: the Python side does that
+    broadcast."""
     rows, n_up = upcoming[0], upcoming[1]
     n_sat = kind.size
     n_imaged, n_known = counts[N_NEWS], counts[N_KNOWN_NEWS]
@@ -172,9 +173,6 @@ def _broadcast_free(t, kind, k_end, act_target, deciding, known, imaged, news_se
         return False
     counts[N_BROADCASTS] += 1
     if n_imaged > 0 or n_known > 0:
-        links = np.ones((n_sat, n_sat), dtype=np.bool_)
-        for r in range(n_sat):
-            links[r, r] = False
         img_off, img_t = _deliver(links, known, imaged, news_sender[:n_imaged], news_target[:n_imaged], True)
         kn_off, kn_t = _deliver(links, known, imaged, known_sender[:n_known], known_target[:n_known], False)
         counts[N_NEWS] = 0
@@ -199,7 +197,7 @@ def run_to_event(k, k_clock, tc, warmup_k, active_k, scan_tol_mrp, kind, k_start
     module's docstring); returns ``(k, status)``. ``attitude`` is
     :meth:`tipcue.attitude.AttitudeSim.compiled_loop_arguments`; ``rec_scratch [R, S, N_REC]`` room
     for the attitude record of advances up to ``R - 1`` steps; ``upcoming`` the lists'
-    :meth:`~tipcue.mission.upcoming.UpcomingTargets.kernel_arrays`; ``counts`` (int64 [4]) the
+    :meth:`~tipcue.mission.upcoming.UpcomingTargets.kernel_arrays`; ``counts`` (int64 [N_COUNTS]) the
     buffers' fill counts in and out; ``flags [S]`` holds the last instant's action bits.
 
     ``observation`` = ``(observe, obs [S, D], mask [S, N + 1], obs_rows [S, N], window_target,
@@ -207,14 +205,14 @@ def run_to_event(k, k_clock, tc, warmup_k, active_k, scan_tol_mrp, kind, k_start
     :data:`DECIDE` return has written the deciding satellites' rows of ``obs``, ``mask`` and
     ``obs_rows`` (:func:`observe_into`; Table 1 observations only) and returns :data:`OBSERVED`.
 
-    ``broadcast`` = ``(k_comm, k_final, known_sender, known_target)``: with ``k_comm > 0`` (free
-    communication every ``k_comm`` instants, no frames) a broadcast instant before ``k_final`` that
+    ``broadcast`` = ``(k_comm, k_final, known_sender, known_target, links)``: with ``k_comm > 0``
+    (free communication every ``k_comm`` instants, no frames; ``links`` its ``Knowledge.links()``) a broadcast instant before ``k_final`` that
     is ``k_clock`` and has no scan completion is handled here (:func:`_broadcast_free`, the pending
     known news in ``known_*[:counts[N_KNOWN_NEWS]]``) and the loop goes on to the next one."""
     (fn_addr, m_addr, d_addr, n_sub, qpos, qvel, ctrl, t0, k_att0, att_tc, theta0, eph, eph_h, modes, target_ecef,
      hold_sigma, z, z_new, out, params) = attitude  # fmt: skip
     up_rows, up_n, up_row_of, up_next_close, _, win_close, _, _, _, _ = upcoming
-    k_comm, k_final, known_sender, known_target = broadcast
+    k_comm, k_final, known_sender, known_target, links = broadcast
     n_sat = kind.size
     no_rec = np.zeros((0, n_sat, N_REC))
     settled = np.empty(n_sat, dtype=np.bool_)
@@ -276,7 +274,8 @@ def run_to_event(k, k_clock, tc, warmup_k, active_k, scan_tol_mrp, kind, k_start
         if k >= k_clock:
             if not (k_comm > 0 and k < k_final and k % k_comm == 0
                     and _broadcast_free(t, kind, k_end, act_target, deciding, known, imaged, news_sender, news_target,
-                                        known_sender, known_target, upcoming, fail_f, fail_i, counts)):  # fmt: skip
+                                        known_sender, known_target, links, upcoming, fail_f, fail_i,
+                                        counts)):  # fmt: skip
                 return k, AT_EVENT
             k_clock = min(k_final, (k // k_comm + 1) * k_comm)
         for s in range(n_sat):

@@ -64,6 +64,10 @@ from .config import EnvConfig, control_steps
 from .events import FAILED_ALREADY_IMAGED, FAILED_WINDOW_CLOSED, EventLog
 from .observation import PLUS_EPISODE_SCALE_S, PLUS_TIME_CAP_S, TIME_SCALE_S, ObsLayout
 
+#: The compiled loop's links where it makes no broadcast (read-only, as ``Knowledge.links()``'s free ones).
+_NO_LINKS = np.zeros((0, 0), dtype=bool)
+_NO_LINKS.flags.writeable = False
+
 #: Plus observation: every this many scanned instants one ground point is kept for coverage_age
 #: (10 s of ground track is 70 km, against the 500 km scan radius).
 _COVERAGE_POINT_STRIDE = 10
@@ -419,6 +423,7 @@ class TipCueSimulation:
         # Free communication's broadcasts in the loop too (range needs the positions, frames and the
         # oracle's reveals are Python's): the loop may then run to the episode's end.
         k_comm = self._k_comm if (self.config.comm == "free" and not self._oracle and not self.frame_period_k) else 0
+        links = kn.links() if k_comm else _NO_LINKS
         while True:
             # Fetched at every call: a scan's completion or a broadcast may grow the lists' arrays.
             upcoming = up.kernel_arrays()
@@ -439,7 +444,7 @@ class TipCueSimulation:
                 self.deciding, flags, stop_from, ledger.priority, ledger.first_image_time_s, ledger.image_count,
                 total_reward, kn.known, kn.imaged, news_sender, news_target, upcoming, self.first_imager, rewards,
                 images.floats, images.ints, failures.floats, failures.ints, counts, observation,
-                (k_comm, self.k_final, known_sender, known_target),
+                (k_comm, self.k_final, known_sender, known_target, links),
             )  # fmt: skip
             self.k = k
             images.n, failures.n = int(counts[_instants.N_IMAGES]), int(counts[_instants.N_FAILURES])
