@@ -569,8 +569,10 @@ def compute_access_windows(
         Earth rotation angle at t = 0 (ECEF = ECI rotated by ``theta0 + omega_E t`` about z).
     target_u_ecef : [T, 3]
         Target unit vectors (ECEF) on the spherical Earth of radius ``R_EARTH_M``.
-    t_start_s, t_end_s : float
-        The interval; ``0 <= t_start_s < t_end_s <= ephemeris.duration_s`` (default: all of it).
+    t_start_s : float
+        The interval's start, ``0 <= t_start_s < t_end_s`` (default 0).
+    t_end_s : float or None
+        The interval's end, ``t_end_s <= ephemeris.duration_s`` (default None: the ephemeris's end).
     appear_time_s : [T] or None
         Appearance times: windows are cut to start no earlier than the appearance and windows
         that close before it are dropped (see the module docstring). None: all targets exist.
@@ -586,9 +588,14 @@ def compute_access_windows(
     -------
     AccessWindows
 
-    Raises ``ValueError`` naming the argument and its allowed range for bad input.
+    Raises
+    ------
+    ValueError
+        Naming the argument and its allowed range, for bad input.
 
-    Example (an episode of the environment)::
+    Examples
+    --------
+    An episode of the environment::
 
         eph = orbit.Ephemeris.compute(*constellation.initial_state_eci(), duration_s=episode_s)
         targets = mission.sample_targets(rng, 1000.0, eph.duration_s)

@@ -32,6 +32,8 @@ def _readonly(a: np.ndarray) -> np.ndarray:
 class Targets:
     """T targets as arrays, indexed in order of appearance (``appear_time_s`` ascending).
 
+    The arrays are made read-only; construction validates shapes, finiteness and order.
+
     Attributes
     ----------
     r_ecef_m : [T, 3] float
@@ -42,8 +44,6 @@ class Targets:
         Priorities in [0, 1] (the reward for the first image).
     appear_time_s : [T] float
         Appearance times [s] from the episode epoch, sorted ascending.
-
-    The arrays are made read-only; construction validates shapes, finiteness and order.
     """
 
     r_ecef_m: np.ndarray

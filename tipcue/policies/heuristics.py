@@ -129,7 +129,7 @@ class ScanWhenFewPolicy(GreedyPolicy):
 class OraclePolicy(GreedyPolicy):
     """The clairvoyant upper reference: the greedy rule, run in an environment with
     ``knowledge="oracle"`` (every target is known to every satellite from its appearance, so no scan
-    is needed). ``env_overrides`` says so; :func:`tipcue.policies.make_env_for` and the benchmark
+    is needed). ``env_overrides`` says so; :func:`tipcue.policies.config_for` and the benchmark
     apply it. Scanning reveals nothing there; the rule's scan fallback is a 180 s nadir idle, which
     measured better than committing to targets further ahead (``horizon_s`` 300 or 600 s).
 
