@@ -3,28 +3,53 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
+
+from tipcue.checks import Limits
 
 
-def positive_int(text: str) -> int:
-    """An integer >= 1, or an argparse error that says what was given."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {value}")
-    return value
+class Number:
+    """An argparse type: an integer or a number within ``limits`` (:class:`tipcue.checks.Limits`), or an
+    error that names the allowed range. ``str()`` is the range, for the help text (``--sats N  number of
+    satellites, 1-100``)."""
+
+    def __init__(self, limits: Limits) -> None:
+        self.limits = limits
+        self.__name__ = "integer" if limits.integer else "number"
+
+    def _allowed(self) -> str:
+        text = str(self.limits)
+        return f"{'an integer' if self.limits.integer else 'a number'} {text if text[0] in '<>' else 'in ' + text}"
+
+    def __call__(self, text: str):
+        try:
+            value = int(text) if self.limits.integer else float(text)
+            return self.limits.check(value, "value")
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be {self._allowed()}, got {text!r}") from None
+
+    def __str__(self) -> str:
+        return str(self.limits)
+
+    def __repr__(self) -> str:
+        return f"Number({self.limits!r})"
 
 
-def positive_float(text: str) -> float:
-    """A number > 0, or an argparse error that says what was given."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number > 0, got {text!r}") from None
-    if not value > 0:
-        raise argparse.ArgumentTypeError(f"expected a number > 0, got {value}")
-    return value
+#: An integer >= 1.
+positive_int = Number(Limits(1, integer=True))
+#: A number > 0.
+positive_float = Number(Limits(0.0, low_open=True))
+#: An integer >= 0 (a seed, a count that may be 0).
+non_negative_int = Number(Limits(0, integer=True))
+
+
+def env_field(name: str, **changes) -> Number:
+    """The argparse type of :class:`tipcue.EnvConfig` field ``name``, within the limits EnvConfig itself
+    checks (``tipcue.env.config.FIELD_LIMITS``); ``changes`` alter them (``low_open=False``: 0 allowed too)."""
+    from tipcue.env.config import FIELD_LIMITS
+
+    limits = FIELD_LIMITS[name]
+    return Number(dataclasses.replace(limits, **changes) if changes else limits)
 
 
 def key_value(text: str):

@@ -6,10 +6,11 @@ the argument, says what is allowed and shows what was given. ``bool`` is never a
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import numbers
 
-__all__ = ["check_int", "check_real"]
+__all__ = ["Limits", "check_int", "check_real"]
 
 
 def check_real(value, name: str, low: float = -math.inf, high: float = math.inf, *,
@@ -33,3 +34,38 @@ def check_int(value, name: str, low: int, high: int | None = None) -> int:
     if value < low or (high is not None and value > high):
         raise ValueError(f"{name} must be an int {allowed}, got {value}")
     return int(value)
+
+
+@dataclasses.dataclass(frozen=True)
+class Limits:
+    """The allowed range of a number, stated once: :meth:`check` validates a value (:func:`check_int`
+    or :func:`check_real`, their messages), ``str()`` says the range for a ``--help`` (``1-100``,
+    ``>= 0``, ``(0, 100] orbits``, ``> 0``)."""
+
+    low: float = -math.inf
+    high: float = math.inf
+    integer: bool = False
+    low_open: bool = False
+    unit: str = ""
+
+    def __post_init__(self):
+        if self.integer and (self.low_open or not math.isfinite(self.low)):
+            raise ValueError(f"integer Limits need a finite, closed low end, got {self}")
+
+    def check(self, value, name: str):
+        """``value`` as an ``int`` / ``float`` in range, or a ``ValueError`` naming ``name``."""
+        if self.integer:
+            return check_int(value, name, int(self.low), None if self.high == math.inf else int(self.high))
+        return check_real(value, name, self.low, self.high, low_open=self.low_open, unit=self.unit)
+
+    def __str__(self) -> str:
+        low, high = f"{self.low:g}", f"{self.high:g}"
+        if self.integer:
+            text = f"{low}-{high}" if self.high < math.inf else f">= {low}"
+        elif self.high == math.inf:
+            text = f"{'>' if self.low_open else '>='} {low}"
+        elif self.low == -math.inf:
+            text = f"<= {high}"
+        else:
+            text = f"{'(' if self.low_open else '['}{low}, {high}]"
+        return f"{text} {self.unit}".rstrip()

@@ -6,9 +6,8 @@ import argparse
 import sys
 
 from . import __version__
-from .argtypes import add_env_arguments, env_overrides
+from .argtypes import Number, add_env_arguments, env_field, env_overrides
 from .argtypes import positive_float as _positive_float
-from .argtypes import positive_int as _positive_int
 
 
 def _policy_names() -> list[str]:
@@ -110,15 +109,19 @@ def build_parser() -> argparse.ArgumentParser:
         help="the main job: ground-track facts of a constellation, then a short demo episode with metrics",
         description="Propagate a ring or string constellation with J2 and print, per satellite, the "
         "sub-satellite point, nodal period, ground-track shift per orbit and node regression "
-        "(each beside its analytic value); then play a short episode with the greedy and the random "
-        "policy and print the paper's metrics.",
+        "(each beside its analytic value); then play a short episode with the shipped trained policy "
+        "ring6, the greedy and the random policy (--policies to choose) and print the paper's metrics.",
     )
     demo.add_argument("--constellation", choices=["ring", "string"], default="ring", help="geometry (default ring)")
-    demo.add_argument("--sats", type=_positive_int, default=6, help="number of satellites (default 6)")
-    demo.add_argument("--orbits", type=_positive_float, default=3.0, help="orbits to propagate (default 3)")
-    demo.add_argument("--episode-orbits", type=float, default=2.0,
-                      help="length of the demo episode in orbits (default 2; 0 skips the episode)")
-    demo.add_argument("--rate", type=_positive_float, default=1000.0, help="targets per hour in the demo episode")
+    sats, rate, orbits, seed = (env_field(f) for f in ("n_satellites", "target_rate_per_hour", "episode_orbits", "seed"))
+    demo.add_argument("--sats", type=sats, default=6, help=f"number of satellites, {sats} (default 6)")
+    demo.add_argument("--orbits", type=_positive_float, default=3.0,
+                      help=f"orbits to propagate, {_positive_float} (default 3)")
+    demo_orbits = env_field("episode_orbits", low_open=False)
+    demo.add_argument("--episode-orbits", type=demo_orbits, default=2.0,
+                      help=f"length of the demo episode, {demo_orbits} (default 2; 0 skips the episode)")
+    demo.add_argument("--rate", type=rate, default=1000.0,
+                      help=f"targets per hour in the demo episode, {rate} (default 1000)")
     demo.add_argument("--picture", default="renders/constellation.png",
                       help="where to draw the constellation at the end of the first policy's episode (PNG)")
     demo.add_argument("--no-picture", action="store_true", help="draw no picture")
@@ -136,16 +139,17 @@ def build_parser() -> argparse.ArgumentParser:
         "metrics; optionally save the event log (decisions, images, failures, scans).",
     )
     ro.add_argument("--constellation", choices=["ring", "string"], default="ring")
-    ro.add_argument("--sats", type=_positive_int, default=6, help="number of satellites (default 6)")
-    ro.add_argument("--rate", type=_positive_float, default=None,
-                    help="targets per hour (default: drawn U[100, 1000] for the episode)")
+    ro.add_argument("--sats", type=sats, default=6, help=f"number of satellites, {sats} (default 6)")
+    ro.add_argument("--rate", type=rate, default=None,
+                    help=f"targets per hour, {rate} (default: drawn U[100, 1000] for the episode)")
     ro.add_argument("--comm", choices=["free", "none", "range"], default="free", help="communication (default free)")
-    ro.add_argument("--comm-range-km", type=_positive_float, default=None, help="range for --comm range")
-    ro.add_argument("--orbits", type=_positive_float, default=15.0, help="episode length in orbits (default 15)")
+    ro.add_argument("--comm-range-km", type=_positive_float, default=None,
+                    help=f"range for --comm range, {_positive_float} km")
+    ro.add_argument("--orbits", type=orbits, default=15.0, help=f"episode length, {orbits} (default 15)")
     ro.add_argument("--policy", default="random",
                     help=f"{' | '.join(_policy_names())} | checkpoint:PATH (a train/ppo.py checkpoint) "
                     "(default random)")
-    ro.add_argument("--seed", type=int, default=0, help="episode seed (default 0)")
+    ro.add_argument("--seed", type=seed, default=0, help=f"episode seed, {seed} (default 0)")
     ro.add_argument("--log-json", metavar="PATH", help="save the event log as one JSON file")
     ro.add_argument("--log-csv", metavar="DIR", help="save the event log as CSV files in DIR")
     ro.add_argument("--json", action="store_true", help="print the metrics as one JSON line")
@@ -166,26 +170,32 @@ def build_parser() -> argparse.ArgumentParser:
     rd.add_argument("--what", choices=["all", "slew", "figure"], default="all",
                     help="slew movie, constellation figure, or both (default all)")
     rd.add_argument("--format", choices=["mp4", "gif", "none"], default="mp4", help="movie format (default mp4)")
-    rd.add_argument("--width", type=_positive_int, default=640, help="frame width [px] (default 640)")
-    rd.add_argument("--height", type=_positive_int, default=480, help="frame height [px] (default 480)")
-    rd.add_argument("--fps", type=_positive_float, default=15.0,
-                    help="movie frames per second; one frame per simulated second (default 15)")
+    from .render.env_view import FRAME_SIZE_LIMITS
+    from .render.video import FPS_LIMITS
+
+    size, fps = Number(FRAME_SIZE_LIMITS), Number(FPS_LIMITS)
+    rd.add_argument("--width", type=size, default=640, help=f"frame width [px], {size} (default 640)")
+    rd.add_argument("--height", type=size, default=480, help=f"frame height [px], {size} (default 480)")
+    rd.add_argument("--fps", type=fps, default=15.0,
+                    help=f"movie frames per second, {fps}; one frame per simulated second (default 15)")
     rd.add_argument("--camera", choices=["both", "chase", "boresight"], default="both",
                     help="chase view with the imager inset, or one of them (default both)")
     rd.add_argument("--no-hud", action="store_true", help="no text overlay on the movie")
     rd.add_argument("--slew-start-s", type=_positive_float, default=400.0,
-                    help="when the slew starts, seconds after the epoch (default 400: over NW Africa, daylight)")
+                    help="when the slew starts, seconds after the epoch, no sooner than the movie's opening hold "
+                    "(default 400: over NW Africa, daylight)")
     rd.add_argument("--target-lead-s", type=_positive_float, default=110.0,
-                    help="the target is where the satellite will be this much later (default 110)")
+                    help=f"the target is where the satellite will be this much later, {_positive_float} s "
+                    "(default 110)")
     rd.add_argument("--cross-track-km", type=float, default=180.0,
                     help="... moved this far across the track (default 180)")
     rd.add_argument("--constellation", choices=["ring", "string"], default="ring",
                     help="figure: geometry (default ring)")
-    rd.add_argument("--sats", type=_positive_int, default=6, help="figure: satellites (default 6)")
-    rd.add_argument("--rate", type=_positive_float, default=1000.0, help="figure: targets per hour (default 1000)")
+    rd.add_argument("--sats", type=sats, default=6, help=f"figure: satellites, {sats} (default 6)")
+    rd.add_argument("--rate", type=rate, default=1000.0, help=f"figure: targets per hour, {rate} (default 1000)")
     rd.add_argument("--policy", default="greedy", help="figure: policy played before the picture (default greedy)")
-    rd.add_argument("--orbits", type=_positive_float, default=1.0, help="figure: orbits played (default 1)")
-    rd.add_argument("--seed", type=int, default=0, help="figure: episode seed (default 0)")
+    rd.add_argument("--orbits", type=orbits, default=1.0, help=f"figure: orbits played, {orbits} (default 1)")
+    rd.add_argument("--seed", type=seed, default=0, help=f"figure: episode seed, {seed} (default 0)")
     rd.add_argument("--json", action="store_true", help="print what was written as one JSON line")
     rd.set_defaults(func=_cmd_render)
 

@@ -134,7 +134,7 @@ def run_demo(constellation: str = "ring", n_satellites: int = 6, n_orbits: float
     episodes = (
         demo_episode(constellation, n_satellites, episode_orbits, rate_per_hour, picture=picture,
                      env_options=env_options, policies=policies)
-        if episode_orbits > 0 else {}
+        if episode_orbits != 0 else {}  # 0 skips it; a negative length is EnvConfig's error
     )
     if as_json:
         print(json.dumps({"ground_track": facts, "episodes": episodes}))

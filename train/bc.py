@@ -24,12 +24,17 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # run from a checkout
 
-from tipcue.argtypes import key_value  # noqa: E402
+from tipcue.argtypes import Number, env_field, key_value, positive_float, positive_int  # noqa: E402
+from tipcue.checks import Limits  # noqa: E402
+from tipcue.rl.checkpoint import LoadError  # noqa: E402
 from tipcue.rl.config import PRESETS, make_config  # noqa: E402
 
 
-def _none_or_float(text: str):
-    return None if text.lower() in ("none", "null", "") else float(text)
+def _none_or(conv):
+    def parse(text: str):
+        return None if text.lower() in ("none", "null", "") else conv(text)
+
+    return parse
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -38,21 +43,25 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--preset", choices=sorted(k for k, v in PRESETS.items() if v.get("env") == "tipcue"),
                    default="smoke", help="env settings and network sizes from this train/ppo.py preset")
     p.add_argument("--constellation", choices=["ring", "string"], default=None)
-    p.add_argument("--n-satellites", type=int, default=None)
-    p.add_argument("--episode-orbits", type=float, default=None)
-    p.add_argument("--target-rate-per-hour", type=_none_or_float, default=argparse.SUPPRESS,
-                   help="targets/hour; none = U[100, 1000] per episode (default: the preset's)")
+    sats, orbits, rate, seed = (env_field(f) for f in ("n_satellites", "episode_orbits", "target_rate_per_hour", "seed"))
+    p.add_argument("--n-satellites", type=sats, default=None, help=f"{sats} (default: the preset's)")
+    p.add_argument("--episode-orbits", type=orbits, default=None, help=f"{orbits} (default: the preset's)")
+    p.add_argument("--target-rate-per-hour", type=_none_or(rate), default=argparse.SUPPRESS,
+                   help=f"targets/hour, {rate}; none = U[100, 1000] per episode (default: the preset's)")
     p.add_argument("--env-option", dest="env_options", action="append", type=key_value, default=[],
                    metavar="KEY=VALUE", help="extra EnvConfig fields (repeatable)")
     p.add_argument("--hidden", default=None, help="network hidden sizes, e.g. 256,256 (default: the preset's)")
     p.add_argument("--teacher", default="greedy", help="a tipcue.policies name")
-    p.add_argument("--episodes", type=int, default=24, help="teacher episodes (the last 10%% are held out)")
-    p.add_argument("--seed", type=int, default=10_000, help="first episode seed (keep apart from eval seeds)")
-    p.add_argument("--jobs", type=int, default=1, help="processes playing teacher episodes (same data for any)")
-    p.add_argument("--epochs", type=int, default=20)
-    p.add_argument("--lr", type=float, default=1e-3)
-    p.add_argument("--minibatch-size", type=int, default=1024)
-    p.add_argument("--value-coef", type=float, default=1.0)
+    p.add_argument("--episodes", type=positive_int, default=24,
+                   help=f"teacher episodes, {positive_int} (the last 10%% are held out)")
+    p.add_argument("--seed", type=seed, default=10_000, help=f"first episode seed, {seed} (keep apart from eval seeds)")
+    p.add_argument("--jobs", type=positive_int, default=1,
+                   help=f"processes playing teacher episodes, {positive_int} (same data for any)")
+    p.add_argument("--epochs", type=positive_int, default=20, help=f"{positive_int}")
+    p.add_argument("--lr", type=positive_float, default=1e-3, help=f"{positive_float}")
+    p.add_argument("--minibatch-size", type=positive_int, default=1024, help=f"{positive_int}")
+    value_coef = Number(Limits(0.0))
+    p.add_argument("--value-coef", type=value_coef, default=1.0, help=f"{value_coef}")
     p.add_argument("--value-hidden", default=None, help="value net hidden sizes (default: the preset's, or --hidden)")
     p.add_argument("--policy-arch", choices=["mlp", "slots"], default=None,
                    help="policy network (default: the preset's; tipcue.rl.models)")
@@ -64,7 +73,15 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return _main(args, parser)
+    except LoadError as exc:  # a missing or damaged --teacher-data file: one line that names it
+        parser.exit(2, f"{parser.prog}: error: {exc}\n")
+
+
+def _main(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     import torch
 
     from tipcue.policies import make_policy
@@ -88,10 +105,15 @@ def main(argv=None) -> int:
         over["value_hidden"] = tuple(int(x) for x in args.value_hidden.split(","))
     if args.policy_arch:
         over["policy_arch"] = args.policy_arch
-    cfg = make_config(args.preset, **over)
+    try:
+        cfg = make_config(args.preset, **over)
+        make_policy(args.teacher, cfg.n_obs_targets, seed=args.seed)  # an unknown name fails here, before any episode
+    except LoadError:
+        raise
+    except ValueError as exc:
+        parser.error(str(exc))
     torch.set_num_threads(cfg.threads)
     opts = env_options(cfg)
-    make_policy(args.teacher, cfg.n_obs_targets, seed=args.seed)  # an unknown name fails here, before any episode
     t0 = time.perf_counter()
 
     def progress(ep, n, decisions, reward):

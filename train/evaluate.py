@@ -22,7 +22,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # run from a checkout
 
-from tipcue.argtypes import key_value  # noqa: E402
+from tipcue.argtypes import env_field, key_value, positive_int  # noqa: E402
 
 HEURISTICS = ("random", "greedy", "greedy-priority", "scan-when-few", "scan")
 
@@ -85,19 +85,29 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="train/evaluate.py", description=__doc__.split("\n\n")[0])
     p.add_argument("--policies", nargs="+", required=True, help="tipcue.policies names or checkpoint:PATH")
     p.add_argument("--constellation", choices=["ring", "string"], default="ring")
-    p.add_argument("--sats", type=int, default=6)
-    p.add_argument("--episode-orbits", type=float, default=15.0)
-    p.add_argument("--rate", type=float, default=None, help="targets/hour (default: U[100, 1000] per episode)")
+    sats, orbits, rate, seed = (env_field(f) for f in ("n_satellites", "episode_orbits", "target_rate_per_hour", "seed"))
+    p.add_argument("--sats", type=sats, default=6, help=f"{sats} (default 6)")
+    p.add_argument("--episode-orbits", type=orbits, default=15.0, help=f"{orbits} (default 15)")
+    p.add_argument("--rate", type=rate, default=None, help=f"targets/hour, {rate} (default: U[100, 1000] per episode)")
     p.add_argument("--env-option", dest="env_options", action="append", type=key_value, default=[],
                    metavar="KEY=VALUE")
-    p.add_argument("--episodes", type=int, default=10)
-    p.add_argument("--first-seed", type=int, default=900_000)
+    p.add_argument("--episodes", type=positive_int, default=10, help=f"{positive_int} (default 10)")
+    p.add_argument("--first-seed", type=seed, default=900_000, help=f"{seed} (default 900000)")
     p.add_argument("--reference", default=None, help="default: the best heuristic among --policies")
-    p.add_argument("--jobs", type=int, default=2)
+    p.add_argument("--jobs", type=positive_int, default=2, help=f"processes, {positive_int} (default 2)")
     p.add_argument("--out", default=None, help="write the rows and the summary as JSON here")
     args = p.parse_args(argv)
     fields = dict(constellation=args.constellation, n_satellites=args.sats, episode_orbits=args.episode_orbits,
                   target_rate_per_hour=args.rate, **dict(args.env_options))
+    from tipcue import EnvConfig
+    from tipcue.policies import make_policy
+
+    try:  # a bad setting, an unknown policy or a missing or damaged checkpoint: one line, before any episode
+        n_obs = EnvConfig(**fields).n_obs_targets
+        for name in args.policies:
+            make_policy(name, n_obs)
+    except (TypeError, ValueError) as exc:
+        p.exit(2, f"{p.prog}: error: {exc}\n")
     jobs = [(pol, fields, args.first_seed + i) for i in range(args.episodes) for pol in args.policies]
     t0 = time.perf_counter()
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:

@@ -22,6 +22,19 @@ from tipcue.argtypes import key_value  # noqa: E402
 TRAINED = Path(__file__).resolve().parent.parent / "tipcue" / "policies" / "trained"
 
 
+def read_evaluation(path: str) -> dict:
+    """The summary of a train/evaluate.py --out JSON, or a LoadError naming the file."""
+    from tipcue.rl.checkpoint import LoadError, load_error_reason
+
+    expected = "the --out JSON of train/evaluate.py"
+    try:
+        return json.loads(Path(path).read_text())["summary"]
+    except FileNotFoundError:
+        raise LoadError(f"{path}: no such file; expected {expected}") from None
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise LoadError(f"{path}: not readable ({load_error_reason(exc)}); expected {expected}") from None
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="train/export_policy.py", description=__doc__.split("\n\n")[0])
     p.add_argument("--checkpoint", required=True)
@@ -32,12 +45,16 @@ def main(argv=None) -> int:
                    help="more card fields (repeatable)")
     p.add_argument("--out-dir", default=str(TRAINED))
     args = p.parse_args(argv)
+    from tipcue.rl.checkpoint import LoadError
     from tipcue.rl.shipped import export_policy
 
     card = {"description": args.description, **dict(args.extra)}
-    if args.evaluation:
-        card["evaluation"] = json.loads(Path(args.evaluation).read_text())["summary"]
-    pt, js = export_policy(args.checkpoint, args.out_dir, args.name, card)
+    try:
+        if args.evaluation:
+            card["evaluation"] = read_evaluation(args.evaluation)
+        pt, js = export_policy(args.checkpoint, args.out_dir, args.name, card)
+    except LoadError as exc:  # a missing or damaged file: one line that names it
+        p.exit(2, f"{p.prog}: error: {exc}\n")
     print(f"wrote {pt} ({pt.stat().st_size / 1e3:.0f} kB) and {js}")
     return 0
 

@@ -32,8 +32,9 @@ from typing import Any, get_args
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # run from a checkout
 
-from tipcue.argtypes import key_value  # noqa: E402
-from tipcue.rl.config import PRESETS, PPOConfig, config_from_dict, config_to_dict  # noqa: E402
+from tipcue.argtypes import Number, key_value  # noqa: E402
+from tipcue.rl.checkpoint import LoadError  # noqa: E402
+from tipcue.rl.config import ENV_FIELDS, FIELD_LIMITS, PRESETS, PPOConfig, config_from_dict, config_to_dict  # noqa: E402
 
 
 def _none_or(conv):
@@ -60,12 +61,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--plot-only", metavar="RUN_DIR", default=None,
                    help="only write RUN_DIR/learning_curve.png from its CSV logs")
     p.add_argument("--print-config", action="store_true", help="print the resolved config and exit")
+    from tipcue.env.config import FIELD_LIMITS as ENV_LIMITS
+
+    limits = {**FIELD_LIMITS, **{name: ENV_LIMITS[name] for name in ENV_FIELDS}}
     defaults = PPOConfig()
     for f in dataclasses.fields(PPOConfig):
         if f.name == "preset":
             continue
         flag = "--" + f.name.replace("_", "-")
         help_ = f.metadata.get("help", "")
+        if f.name in limits:
+            help_ = f"{help_}; {limits[f.name]}"
         default = getattr(defaults, f.name)
         kw: dict[str, Any] = dict(dest=f.name, default=argparse.SUPPRESS, help=f"{help_} (default: {default})")
         if f.name == "env_options":
@@ -81,6 +87,8 @@ def build_parser() -> argparse.ArgumentParser:
         conv = {int: int, float: float, str: str, tuple: _ints}.get(base_t, str)
         if base_t is tuple or getattr(base_t, "__origin__", None) is tuple:
             conv = _ints
+        if f.name in limits:
+            conv = Number(limits[f.name])
         p.add_argument(flag, type=_none_or(conv) if optional else conv, **kw)
     return p
 
@@ -123,14 +131,27 @@ def resolve_config(args: argparse.Namespace) -> tuple[PPOConfig, str | None]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return _main(args, parser)
+    except LoadError as exc:  # a missing or damaged checkpoint: one line that names it
+        parser.exit(2, f"{parser.prog}: error: {exc}\n")
+
+
+def _main(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     if args.plot_only:
         from tipcue.rl.plotting import plot_learning_curve
 
         out = plot_learning_curve(args.plot_only)
         print(out if out else "nothing logged yet")
         return 0
-    cfg, resume = resolve_config(args)
+    try:
+        cfg, resume = resolve_config(args)
+    except LoadError:
+        raise
+    except ValueError as exc:  # a config that PPOConfig refuses
+        parser.error(str(exc))
     if args.print_config:
         print(json.dumps(config_to_dict(cfg), indent=2))
         return 0

@@ -9,7 +9,7 @@ import sys
 import time
 from pathlib import Path
 
-from ..argtypes import add_env_arguments, env_overrides
+from ..argtypes import add_env_arguments, env_field, env_overrides
 from ..argtypes import positive_int as _positive_int
 from .grid import COMMS, CONSTELLATIONS, Grid, paper_grid, quick_grid
 
@@ -36,18 +36,20 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--policies", nargs="+", metavar="P",
                    help=f"policies: {names}, or checkpoint:PATH (default: random greedy scan-when-few oracle)")
     g.add_argument("--constellations", nargs="+", choices=CONSTELLATIONS, metavar="C", help="ring and/or string")
-    g.add_argument("--sats", nargs="+", type=_positive_int, metavar="S", help="satellite counts")
-    g.add_argument("--rates", nargs="+", type=float, metavar="R", help="target rates [per hour]")
+    sats, rates, orbits = (env_field(f) for f in ("n_satellites", "target_rate_per_hour", "episode_orbits"))
+    g.add_argument("--sats", nargs="+", type=sats, metavar="S", help=f"satellite counts, {sats}")
+    g.add_argument("--rates", nargs="+", type=rates, metavar="R", help=f"target rates, {rates}")
     g.add_argument("--comms", nargs="+", choices=COMMS, metavar="M", help="free and/or none")
-    g.add_argument("--seeds", type=_positive_int, metavar="N", help="seeds 0 .. N-1")
-    g.add_argument("--orbits", type=float, metavar="X", help="episode length in orbits")
+    g.add_argument("--seeds", type=_positive_int, metavar="N", help=f"seeds 0 .. N-1, N {_positive_int}")
+    g.add_argument("--orbits", type=orbits, metavar="X", help=f"episode length, {orbits}")
     g.add_argument("--no-focus", action="store_true",
                    help="without the 15-orbit Ring-6 @ 1000/h episodes added for Figures 8 and 9")
     g.add_argument("--list", action="store_true", help="print the grid and how much of it is done, run nothing")
     add_env_arguments(g)
     r = p.add_argument_group("running")
     r.add_argument("--out", metavar="DIR", help="results directory (default out/bench-quick or out/bench-paper; out/ is git-ignored)")
-    r.add_argument("--jobs", type=_positive_int, default=None, help="worker processes (default: CPU count)")
+    r.add_argument("--jobs", type=_positive_int, default=None,
+                   help=f"worker processes, {_positive_int} (default: CPU count)")
     r.add_argument("--no-progress", action="store_true", help="no progress bar")
     o = p.add_argument_group("report")
     o.add_argument("--reference", default="greedy", help="Table 2's reference policy (default greedy)")

@@ -7,7 +7,7 @@ import datetime as _dt
 
 from ..attitude.profiles import ATTITUDE_FIELDS, ATTITUDE_PROFILES, DEFAULT_PROFILE, attitude_config
 from ..attitude.config import AttitudeConfig
-from ..checks import check_int, check_real
+from ..checks import Limits, check_int, check_real
 from ..mission.comm import COMM_MODES, CommConfig
 from ..orbit import constellations as _constellations
 from ..orbit.epoch import DEFAULT_EPOCH_UTC, check_epoch
@@ -17,8 +17,16 @@ from .observation import OBSERVATIONS, ObsLayout
 CONSTELLATIONS = ("ring", "string", "walker")
 KNOWLEDGE_MODES = ("scan", "oracle")
 INITIAL_ATTITUDES = ("random", "nadir")
-RENDER_MODES = (None, "rgb_array", "rgb_array_list")
+RENDER_MODES = (None, "human", "rgb_array", "rgb_array_list")
 DEFAULT_INCLINATION_DEG = {"ring": 90.0, "string": 60.0, "walker": 53.0}
+#: The ranges of the numeric fields the command lines take (tipcue.argtypes states them in --help).
+FIELD_LIMITS = {
+    "n_satellites": Limits(1, 100, integer=True),
+    "target_rate_per_hour": Limits(0.0, 1e5, low_open=True, unit="targets/h"),
+    "episode_orbits": Limits(0.0, 100.0, low_open=True, unit="orbits"),
+    "n_obs_targets": Limits(1, 1024, integer=True),
+    "seed": Limits(0, integer=True),
+}
 
 
 def control_steps(seconds: float, control_period_s: float, name: str) -> int:
@@ -38,6 +46,10 @@ def _real(value, name, *args, **kwargs):
 
 def _int(value, name, *args):
     return check_int(value, f"EnvConfig.{name}", *args)
+
+
+def _limited(config, name):
+    return FIELD_LIMITS[name].check(getattr(config, name), f"EnvConfig.{name}")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -85,8 +97,9 @@ class EnvConfig:
     seed: int | None = None
     observe_all: bool = False  # refresh busy agents' observations at every step too
     knowledge: str = "scan"  # "scan" (the paper) or "oracle": every target is known to all at appearance
-    # None, "rgb_array" (render() draws the instant now) or "rgb_array_list" (render() returns the
-    # frames drawn every render_interval_s of simulated time since the last render() or reset()).
+    # None, "rgb_array" (render() draws the instant now), "rgb_array_list" (render() returns the
+    # frames drawn every render_interval_s of simulated time since the last render() or reset()) or
+    # "human" (those frames shown in a window as the episode plays; needs a display).
     render_mode: str | None = None
     render_interval_s: float = 30.0
     # Instruments.
@@ -123,7 +136,7 @@ class EnvConfig:
     def __post_init__(self):
         if self.constellation not in CONSTELLATIONS:
             raise ValueError(f"EnvConfig.constellation must be one of {CONSTELLATIONS}, got {self.constellation!r}")
-        _int(self.n_satellites, "n_satellites", 1, 100)
+        _limited(self, "n_satellites")
         _real(self.alt_km, "alt_km", _constellations.MIN_ALTITUDE_KM, _constellations.MAX_ALTITUDE_KM, unit="km")
         if self.inclination_deg is not None:
             _real(self.inclination_deg, "inclination_deg", 0.0, 180.0, unit="deg")
@@ -136,15 +149,15 @@ class EnvConfig:
         _real(lo_hi[0], "target_rate_range_per_hour[0]", 0.0, 1e5, low_open=True, unit="targets/h")
         _real(lo_hi[1], "target_rate_range_per_hour[1]", lo_hi[0], 1e5, unit="targets/h")
         if self.target_rate_per_hour is not None:
-            _real(self.target_rate_per_hour, "target_rate_per_hour", 0.0, 1e5, low_open=True, unit="targets/h")
+            _limited(self, "target_rate_per_hour")
         if self.comm not in COMM_MODES:
             raise ValueError(f"EnvConfig.comm must be one of {COMM_MODES}, got {self.comm!r}")
         try:
             CommConfig(self.comm, self.comm_period_s, self.comm_range_km)
         except ValueError as exc:
             raise ValueError(f"EnvConfig: {exc}") from None
-        _real(self.episode_orbits, "episode_orbits", 0.0, 100.0, low_open=True, unit="orbits")
-        _int(self.n_obs_targets, "n_obs_targets", 1, 1024)
+        _limited(self, "episode_orbits")
+        _limited(self, "n_obs_targets")
         if self.observation not in OBSERVATIONS:
             raise ValueError(f"EnvConfig.observation must be one of {OBSERVATIONS}, got {self.observation!r}")
         try:
@@ -152,7 +165,7 @@ class EnvConfig:
         except ValueError as exc:
             raise ValueError(f"EnvConfig.epoch_utc: {exc}") from None
         if self.seed is not None:
-            _int(self.seed, "seed", 0)
+            _limited(self, "seed")
         if not isinstance(self.observe_all, bool):
             raise ValueError(f"EnvConfig.observe_all must be a bool, got {self.observe_all!r}")
         if self.knowledge not in KNOWLEDGE_MODES:

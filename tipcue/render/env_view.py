@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from tipcue.checks import Limits
 from tipcue.env.actions import ActionKind
 from tipcue.orbit.constants import OMEGA_EARTH_RAD_S
 
@@ -18,6 +19,9 @@ from . import scene as _scene
 from .compose import compose_frame
 
 #: What ``env.render()`` draws unless ``env.render_options`` says otherwise.
+#: Frame width and height [px] (tipcue render's --width / --height too).
+FRAME_SIZE_LIMITS = Limits(16, 4096, integer=True)
+
 DEFAULT_OPTIONS = {
     "camera": "chase",  # "chase", "boresight" or "both" (chase with the boresight view inset)
     "sat": 0,  # which satellite the cameras follow
@@ -109,9 +113,7 @@ class EnvRenderer:
         if cam not in ("chase", "boresight", "both"):
             raise ValueError(f"render_options['camera'] must be 'chase', 'boresight' or 'both', got {cam!r}")
         for key in ("width", "height"):
-            value = opts[key]
-            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not 16 <= value <= 4096:
-                raise ValueError(f"render_options[{key!r}] must be an int in [16, 4096], got {value!r}")
+            FRAME_SIZE_LIMITS.check(opts[key], f"render_options[{key!r}]")
 
     def render(self, options: dict | None = None) -> np.ndarray:
         """One ``uint8 [height, width, 3]`` frame of the environment now."""

@@ -6,9 +6,11 @@ from pathlib import Path
 
 import numpy as np
 
-from tipcue.checks import check_real
+from tipcue.checks import Limits
 
 VIDEO_FORMATS = ("mp4", "gif")
+#: Movie frames per second (tipcue render's --fps too).
+FPS_LIMITS = Limits(0.0, 240.0, low_open=True)
 
 
 def _imageio():
@@ -44,7 +46,7 @@ def write_video(frames, path, fps: float = 15.0) -> Path:
         raise ValueError(f"video path must end in one of {['.' + f for f in VIDEO_FORMATS]}, got {path.name!r}")
     if not frames:
         raise ValueError("no frames to write")
-    check_real(fps, "fps", 0.0, 240.0, low_open=True)
+    FPS_LIMITS.check(fps, "fps")
     path.parent.mkdir(parents=True, exist_ok=True)
     if fmt == "gif":
         iio3.imwrite(path, np.stack(frames), duration=1000.0 / fps, loop=0)

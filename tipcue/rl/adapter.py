@@ -39,7 +39,8 @@ output (what the collector feeds the policy next), its pending seed and its samp
 that output instead of starting an episode, so a collector built around it continues the same
 episodes with the same samples: the policy's sampling noise comes from the env (``sample_noise``),
 not from the worker process's torch RNG, which a new collector consumes while it sets itself up.
-The state is a pickle: restore only states you made (the same trust as any checkpoint you load).
+The state is a pickle, restored through an allow-list (:mod:`tipcue.rl.safe_pickle`): one that
+refers to anything but tipcue's env state classes, numpy and gymnasium is refused unloaded.
 """
 
 from __future__ import annotations
@@ -53,7 +54,9 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Binary, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
-__all__ = ["AsyncMultiAgentEnv", "VectorAsyncMultiAgentEnv", "GROUP"]
+from . import safe_pickle
+
+__all__ = ["AsyncMultiAgentEnv", "VectorAsyncMultiAgentEnv", "GROUP", "check_collection_state"]
 
 GROUP = "agents"
 
@@ -216,7 +219,7 @@ class AsyncMultiAgentEnv(EnvBase):
         self._resume_state = bytes(state)
 
     def _restore(self, blob: bytes) -> None:
-        state = pickle.loads(blob)
+        state = safe_pickle.loads(blob, "the saved env state")
         if not isinstance(state, dict) or state.get("version") != self._STATE_VERSION:
             raise ValueError(
                 f"not an env state of format {self._STATE_VERSION} (from AsyncMultiAgentEnv.collection_state)"
@@ -380,7 +383,7 @@ class VectorAsyncMultiAgentEnv(EnvBase):
         """Make the next reset restore every env's state from ``state`` (a :meth:`collection_state`)."""
         if not isinstance(state, (bytes, bytearray)):
             raise ValueError(f"resume_from needs the bytes of collection_state(), got {type(state).__name__}")
-        saved = pickle.loads(bytes(state))
+        saved = safe_pickle.loads(state, "the saved vector env state")
         if not isinstance(saved, dict) or saved.get("vector_version") != 1:
             raise ValueError("not the state of a VectorAsyncMultiAgentEnv (from its collection_state)")
         if len(saved["envs"]) != self.n_envs:
@@ -394,6 +397,16 @@ class VectorAsyncMultiAgentEnv(EnvBase):
                 e.close(raise_if_closed=False)
         finally:
             super().close(raise_if_closed=raise_if_closed)
+
+
+def check_collection_state(state: bytes, what: str = "the saved env state") -> None:
+    """Load ``state`` (a :meth:`AsyncMultiAgentEnv.collection_state` or
+    :meth:`VectorAsyncMultiAgentEnv.collection_state`) through the allow-list and drop it: raises what
+    :func:`tipcue.rl.safe_pickle.loads` raises, before any worker is given the state."""
+    saved = safe_pickle.loads(state, what)
+    if isinstance(saved, dict) and "vector_version" in saved:
+        for i, blob in enumerate(saved.get("envs") or ()):
+            safe_pickle.loads(blob, f"{what} (env {i})")
 
 
 def _buffer_tensors(env: "AsyncMultiAgentEnv | VectorAsyncMultiAgentEnv", dev) -> dict[str, torch.Tensor]:

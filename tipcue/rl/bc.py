@@ -58,15 +58,24 @@ class TeacherData:
 
     @classmethod
     def load(cls, path, about: dict[str, Any]) -> "TeacherData":
-        """Decisions saved by :meth:`save`; ``ValueError`` if they came from other settings than ``about``."""
-        with np.load(path) as z:
+        """Decisions saved by :meth:`save`; ``ValueError`` if they came from other settings than ``about``
+        (:class:`~tipcue.rl.checkpoint.LoadError` if the file is missing or not such an npz)."""
+        expected = "teacher decisions saved by train/bc.py --teacher-data (an .npz)"
+        try:
+            with np.load(path) as npz:  # (allow_pickle=False: its arrays only, no objects)
+                z = {k: npz[k] for k in ("about", "obs", "mask", "action", "ret", "episode", "episode_rewards",
+                                         "wall_s")}
             theirs = json.loads(str(z["about"]))
-            mine = json.loads(json.dumps(about, sort_keys=True, default=str))
-            if theirs != mine:
-                diff = {k: (theirs.get(k), mine.get(k)) for k in set(theirs) | set(mine) if theirs.get(k) != mine.get(k)}
-                raise ValueError(f"{path}: teacher data from other settings (saved, asked): {diff}")
-            return cls(z["obs"], z["mask"], z["action"], z["ret"], z["episode"], [float(x) for x in z["episode_rewards"]],
-                       float(z["wall_s"]))
+        except FileNotFoundError:
+            raise ckpt.LoadError(f"{path}: no such file; expected {expected}") from None
+        except Exception as exc:  # noqa: BLE001 - a damaged npz raises many kinds
+            raise ckpt.LoadError(f"{path}: not readable ({ckpt.load_error_reason(exc)}); expected {expected}") from None
+        mine = json.loads(json.dumps(about, sort_keys=True, default=str))
+        if theirs != mine:
+            diff = {k: (theirs.get(k), mine.get(k)) for k in set(theirs) | set(mine) if theirs.get(k) != mine.get(k)}
+            raise ValueError(f"{path}: teacher data from other settings (saved, asked): {diff}")
+        return cls(z["obs"], z["mask"], z["action"], z["ret"], z["episode"], [float(x) for x in z["episode_rewards"]],
+                   float(z["wall_s"]))
 
 
 def _teacher_episode(env, teacher, seed: int, gamma: float) -> dict:

@@ -10,8 +10,11 @@ optimizer state, RNG states (torch global, the trainer's shuffling generator, Py
 the decision sequencer's carried-over decisions, the episode tracker, for a checkpoint taken
 between collecting and training on a batch, that batch's decision table, and (``save_env_state``)
 every collector env's state as a uint8 tensor (a pickle made by
-:meth:`~tipcue.rl.adapter.AsyncMultiAgentEnv.collection_state`; a resume unpickles it, so load only
-checkpoints you trust, as with any pickle).
+:meth:`~tipcue.rl.adapter.AsyncMultiAgentEnv.collection_state`, which a resume loads through an
+allow-list, :mod:`tipcue.rl.safe_pickle`: a checkpoint from someone else cannot run code).
+
+A missing or damaged file raises :class:`LoadError`, a ``ValueError`` whose one-line message names
+the file and says what was expected (the command lines print it as their error).
 
 :func:`load_policy` gives a callable for PettingZoo loops (``actions = policy(obs, infos)``),
 which is what ``tipcue rollout --policy checkpoint:PATH`` needs.
@@ -22,6 +25,7 @@ from __future__ import annotations
 import os
 import random
 import tempfile
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -30,6 +34,9 @@ import torch
 
 __all__ = [
     "FORMAT_VERSION",
+    "LoadError",
+    "read_torch_file",
+    "require_keys",
     "save_checkpoint",
     "load_checkpoint",
     "rng_state",
@@ -40,6 +47,41 @@ __all__ = [
 ]
 
 FORMAT_VERSION = 1
+
+#: What :func:`load_checkpoint` expects, for its error messages.
+CHECKPOINT_EXPECTED = "a checkpoint of train/ppo.py or train/bc.py (a .pt file, or a run folder holding checkpoint.pt)"
+
+
+class LoadError(ValueError):
+    """A file that is missing or not what it should be; the message names it and says what was expected."""
+
+
+def load_error_reason(exc: BaseException) -> str:
+    """The gist of a loader's exception in one line: torch's ``weights_only`` errors without their
+    advice to retry unsafely, an empty message given a name."""
+    noise = ("Weights only load failed", "Please file an issue", "Check the documentation")
+    lines = [ln.strip().removeprefix("WeightsUnpickler error:").strip() for ln in str(exc).splitlines()
+             if ln.strip() and not ln.strip().startswith(noise)]
+    lines = [ln for ln in lines if ln]
+    if not lines:
+        return f"{type(exc).__name__}: the file is empty or cut short" if isinstance(exc, EOFError) else type(exc).__name__
+    return f"{type(exc).__name__}: {lines[0].split('. ')[0].rstrip('.')}"
+
+
+def read_torch_file(path: str | os.PathLike, expected: str) -> Any:
+    """``torch.load(path, weights_only=True)`` on the CPU, or a :class:`LoadError` naming ``path``
+    and ``expected`` (what the file should be) when it is missing or unreadable."""
+    path = Path(path)
+    if not path.exists():
+        raise LoadError(f"{path}: no such file; expected {expected}")
+    if path.is_dir():
+        raise LoadError(f"{path}: a folder, not a file; expected {expected}")
+    try:
+        with warnings.catch_warnings():  # (torch warns about the pickle protocol of foreign files)
+            warnings.simplefilter("ignore")
+            return torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # noqa: BLE001 - torch raises many kinds for a damaged file
+        raise LoadError(f"{path}: not readable ({load_error_reason(exc)}); expected {expected}") from None
 
 
 def save_checkpoint(path: str | os.PathLike, state: dict[str, Any]) -> Path:
@@ -73,16 +115,30 @@ def save_checkpoint(path: str | os.PathLike, state: dict[str, Any]) -> Path:
     return path
 
 
+def checkpoint_file(path: str | os.PathLike) -> Path:
+    """``path``, or ``checkpoint.pt`` inside it when it is a run folder."""
+    path = Path(path)
+    return path / "checkpoint.pt" if path.is_dir() else path
+
+
 def load_checkpoint(path: str | os.PathLike) -> dict[str, Any]:
     """Load a checkpoint file, or ``checkpoint.pt`` inside a run folder."""
-    path = Path(path)
-    if path.is_dir():
-        path = path / "checkpoint.pt"
-    state = torch.load(path, map_location="cpu", weights_only=True)
+    path = checkpoint_file(path)
+    state = read_torch_file(path, CHECKPOINT_EXPECTED)
+    if not isinstance(state, dict) or "format_version" not in state:
+        raise LoadError(f"{path}: a torch file, but not a tipcue checkpoint (no format_version); "
+                        f"expected {CHECKPOINT_EXPECTED}")
     version = state.get("format_version")
     if version != FORMAT_VERSION:
-        raise ValueError(f"{path}: checkpoint format {version!r}, expected {FORMAT_VERSION}")
+        raise LoadError(f"{path}: checkpoint format {version!r}, expected {FORMAT_VERSION}")
     return state
+
+
+def require_keys(state: dict[str, Any], path, *keys: str, why: str = f"expected {CHECKPOINT_EXPECTED}") -> None:
+    """A :class:`LoadError` naming checkpoint file ``path`` when ``state`` lacks one of ``keys``."""
+    missing = [k for k in keys if k not in state]
+    if missing:
+        raise LoadError(f"{checkpoint_file(path)}: a checkpoint without {', '.join(missing)}; {why}")
 
 
 def rng_state(generator: torch.Generator | None = None) -> dict[str, Any]:
@@ -129,18 +185,26 @@ class CheckpointPolicy:
     """A trained policy for PettingZoo loops: ``actions = policy(observations, infos)``.
 
     Only the agents whose ``infos[agent]["needs_action"]`` is true (all of them when ``infos``
-    is None) get an action; their observations are batched into one forward pass.
+    is None) get an action; their observations are batched into one forward pass, run with
+    :attr:`torch_threads` torch threads (:func:`tipcue.rl.process.inference_threads`).
     """
 
     def __init__(self, model, deterministic: bool = True, env_overrides: dict | None = None) -> None:
+        from .process import policy_threads
+
         self.model = model
         self.deterministic = deterministic
         self.env_overrides = dict(env_overrides or {})
+        #: torch threads of its forward pass (tipcue.rl.process.policy_threads: 1; None: the process's)
+        self.torch_threads = policy_threads()
 
     def act_batch(self, observation: np.ndarray, action_mask: np.ndarray) -> np.ndarray:
+        from .process import inference_threads
+
         obs = torch.as_tensor(np.asarray(observation, np.float32))
         mask = torch.as_tensor(np.asarray(action_mask)).bool()
-        return self.model.act(obs, mask, self.deterministic).numpy()
+        with inference_threads(self.torch_threads):
+            return self.model.act(obs, mask, self.deterministic).numpy()
 
     def __call__(self, observations, infos=None):
         """PettingZoo dicts -> dict of actions; or, tipcue.policies' batched interface,
@@ -161,6 +225,7 @@ class CheckpointPolicy:
 def load_policy(path: str | os.PathLike, deterministic: bool = True) -> CheckpointPolicy:
     """Load the policy of a checkpoint (file or run folder) for evaluation or rollouts."""
     state = load_checkpoint(path)
+    require_keys(state, path, "model_meta", "model")
     cfg = state.get("config", {})
     overrides = {}
     if cfg.get("env") == "tipcue":  # the env settings the network's input needs

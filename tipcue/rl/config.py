@@ -22,7 +22,10 @@ import dataclasses
 from dataclasses import dataclass, field, fields
 from typing import Any
 
-__all__ = ["PPOConfig", "PRESETS", "make_config", "config_to_dict", "config_from_dict"]
+from ..checks import Limits
+
+__all__ = ["PPOConfig", "PRESETS", "FIELD_LIMITS", "ENV_FIELDS", "make_config", "config_to_dict",
+           "config_from_dict"]
 
 
 def _f(default: Any, help: str, **kw: Any):
@@ -98,6 +101,39 @@ class PPOConfig:
     eval_episodes: int = _f(0, "evaluate the final policy (argmax) vs random on this many episodes")
     preset: str = _f("custom", "preset name (informational; set by --preset)")
 
+
+_INT_0, _INT_1, _POSITIVE, _UNIT = Limits(0, integer=True), Limits(1, integer=True), Limits(0.0, low_open=True), Limits(0.0, 1.0)
+#: The allowed ranges of PPOConfig's numeric fields (a None of an optional field is always allowed);
+#: :func:`config_from_dict` checks them and train/ppo.py's flags state them.
+FIELD_LIMITS: dict[str, Limits] = {
+    "workers": _INT_0,
+    "envs_per_worker": _INT_1,
+    "ray_collectors": _INT_1,
+    "ray_cpus_per_collector": _POSITIVE,
+    "ray_memory_gb": _POSITIVE,
+    "frames_per_batch": _INT_1,
+    "total_frames": _INT_1,
+    "lr": _POSITIVE,
+    "adam_eps": _POSITIVE,
+    "gamma": Limits(0.0, 1.0, low_open=True),
+    "lmbda": _UNIT,
+    "clip_eps": _POSITIVE,
+    "epochs": _INT_1,
+    "minibatch_size": Limits(2, integer=True),
+    "vf_loss_clip": _POSITIVE,
+    "reward_sharing": _UNIT,
+    "kl_coef": Limits(0.0),
+    "kl_target": _POSITIVE,
+    "target_kl_stop": _POSITIVE,
+    "max_grad_norm": _POSITIVE,
+    "seed": _INT_0,
+    "threads": _INT_1,
+    "collect_threads": _INT_1,
+    "checkpoint_every": _INT_0,
+    "eval_episodes": _INT_0,
+}
+#: The fields that are the tipcue env's own (EnvConfig checks them: tipcue.env.config.FIELD_LIMITS).
+ENV_FIELDS = ("n_satellites", "target_rate_per_hour", "episode_orbits", "n_obs_targets")
 
 _PAPER = dict(
     env="tipcue",
@@ -217,24 +253,17 @@ def _validate(cfg: PPOConfig) -> None:
 
     check(cfg.env in ("toy", "tipcue"), "env", "'toy' or 'tipcue'")
     check(cfg.backend in ("local", "ray"), "backend", "'local' or 'ray'")
-    check(cfg.workers >= 0, "workers", ">= 0")
-    check(cfg.envs_per_worker >= 1, "envs_per_worker", ">= 1")
-    check(cfg.frames_per_batch >= 1, "frames_per_batch", ">= 1")
-    check(cfg.total_frames >= 1, "total_frames", ">= 1")
+    for name, limits in FIELD_LIMITS.items():
+        if getattr(cfg, name) is not None:
+            limits.check(getattr(cfg, name), f"PPOConfig.{name}")
+    if cfg.env == "tipcue":  # (the toy's are ToyConfig's)
+        from ..env.config import FIELD_LIMITS as ENV_LIMITS
+
+        for name in ENV_FIELDS:
+            if getattr(cfg, name) is not None:
+                ENV_LIMITS[name].check(getattr(cfg, name), f"PPOConfig.{name}")
     check(len(cfg.hidden) >= 1 and all(h > 0 for h in cfg.hidden), "hidden", "positive sizes")
     check(cfg.policy_arch in ("mlp", "slots"), "policy_arch", "'mlp' or 'slots'")
     check(cfg.policy_arch == "mlp" or cfg.env == "tipcue", "policy_arch", "'mlp' with env='toy' (slots read the tipcue observation)")
-    check(cfg.lr > 0, "lr", "> 0")
-    check(0 < cfg.gamma <= 1, "gamma", "in (0, 1]")
-    check(0 <= cfg.lmbda <= 1, "lmbda", "in [0, 1]")
-    check(cfg.clip_eps > 0, "clip_eps", "> 0")
-    check(cfg.epochs >= 1, "epochs", ">= 1")
-    check(cfg.minibatch_size >= 2, "minibatch_size", ">= 2")
-    check(cfg.kl_coef >= 0, "kl_coef", ">= 0")
-    check(0.0 <= cfg.reward_sharing <= 1.0, "reward_sharing", "in [0, 1]")
-    check(cfg.threads >= 1, "threads", ">= 1")
-    check(cfg.collect_threads >= 1, "collect_threads", ">= 1")
-    check(cfg.checkpoint_every >= 0, "checkpoint_every", ">= 0")
-    check(cfg.ray_collectors >= 1, "ray_collectors", ">= 1")
     for name in cfg.loggers.split(","):
         check(name.strip() in ("", "csv", "tensorboard"), "loggers", "a comma list of csv, tensorboard")

@@ -49,7 +49,7 @@ import torch
 from tensordict import TensorDict, TensorDictBase
 
 from . import checkpoint as ckpt
-from .adapter import GROUP
+from .adapter import GROUP, check_collection_state
 from .config import PPOConfig, config_to_dict
 from .loss import ppo_loss
 from .process import configure_torch, torch_threads
@@ -203,8 +203,12 @@ class PPOTrainer:
         self.cfg = cfg
         configure_torch(cfg.threads)
         self.state_in: dict | None = None
+        self.resume_path = None if resume is None else ckpt.checkpoint_file(resume)
         if resume is not None:
             self.state_in = ckpt.load_checkpoint(resume)
+            ckpt.require_keys(self.state_in, resume, "model", "optimizer", "counters", "rng", "sequencer", "tracker",
+                              why="a checkpoint to resume holds the training state (train/bc.py's do not: start "
+                              "from its weights with --init-from)")
         self.run_dir = Path(cfg.run_dir)
         self.run_dir.mkdir(parents=True, exist_ok=True)
         _remove_unfinished_writes(self.run_dir)
@@ -235,6 +239,7 @@ class PPOTrainer:
         self.pending: TensorDict | None = None  # decision table collected but not trained on
         self.pending_info: dict[str, float] = {}  # its collection-time metrics
         self.collector = None
+        self._weight_sync = None  # the worker collector's weight-sync scheme
         self.logger = None
         self.dropped_on_resume = 0
         self.resume_env_states: list[bytes] | None = None  # set by run() for an exact resume
@@ -245,7 +250,11 @@ class PPOTrainer:
 
     def _init_weights(self, path: str) -> None:
         """Network weights from another checkpoint (e.g. behaviour cloning); shapes must match."""
-        src = ckpt.load_checkpoint(path)
+        try:
+            src = ckpt.load_checkpoint(path)
+            ckpt.require_keys(src, path, "model_meta", "model")
+        except ckpt.LoadError as exc:
+            raise ckpt.LoadError(f"--init-from: {exc}") from None
         mine, theirs = self.model_meta(), src["model_meta"]
         theirs = ActorCritic.from_meta(theirs).meta()  # the defaults of older checkpoints filled in
         if mine != theirs:
@@ -405,20 +414,42 @@ class PPOTrainer:
 
         cfg = self.cfg
         W = cfg.workers
-        col = MultiSyncCollector(
-            self._env_factories(seed, W),
-            self.actor,
-            frames_per_batch=self._frames_per_batch(W),
-            total_frames=-1,
-            cat_results="stack",
-            auto_register_policy_transforms=False,
-            # workers keep a private copy, refreshed by update_policy_weights_() after each update
-            weight_sync_schemes={"policy": SharedMemWeightSyncScheme(atomic=True)},
-            num_threads=cfg.threads,  # (it would otherwise lower this process to 1 thread)
-        )
+        # workers keep a private copy, refreshed by update_policy_weights_() after each update
+        self._weight_sync = SharedMemWeightSyncScheme(atomic=True)
+        try:
+            col = MultiSyncCollector(
+                self._env_factories(seed, W),
+                self.actor,
+                frames_per_batch=self._frames_per_batch(W),
+                total_frames=-1,
+                cat_results="stack",
+                auto_register_policy_transforms=False,
+                weight_sync_schemes={"policy": self._weight_sync},
+                num_threads=cfg.threads,  # (it would otherwise lower this process to 1 thread)
+            )
+        except BaseException:  # a worker failed to start: TorchRL has ended the workers
+            self._close_weight_sync()
+            raise
         if self.resume_env_states is None:
             col.set_seed(seed)
         return col
+
+    def _close_weight_sync(self) -> None:
+        """Close the workers' weight-sync queues now. TorchRL leaves that to the scheme's ``__del__``,
+        which, when the interpreter exits after a worker failed at start, waits forever to start a
+        queue thread (the run then hangs instead of exiting with the worker's error)."""
+        scheme, self._weight_sync = self._weight_sync, None
+        if scheme is not None:
+            scheme.shutdown()
+
+    def close_collector(self) -> None:
+        """Shut the collector down (its workers end, within TorchRL's 10 s grace) and its weight sync."""
+        try:
+            if self.collector is not None:
+                self.collector.shutdown()
+        finally:
+            self.collector = None
+            self._close_weight_sync()
 
     # -- learning -------------------------------------------------------------------------------
     @torch.no_grad()
@@ -613,6 +644,11 @@ class PPOTrainer:
             saved = self.state_in.get("collection")
             if saved is not None and list(saved["layout"]) == self.collector_layout():
                 self.resume_env_states = [t.numpy().tobytes() for t in saved["envs"]]
+                for i, blob in enumerate(self.resume_env_states):  # here, before a worker unpickles it
+                    try:
+                        check_collection_state(blob, f"env state {i}")
+                    except ValueError as exc:
+                        raise ckpt.LoadError(f"{self.resume_path}: {exc}") from None
                 self.resume_note = f"exact resume: {len(saved['envs'])} env(s) continue their episodes"
             else:
                 self.dropped_on_resume = self.sequencer.flush()  # envs restart: carried decisions lost
@@ -692,9 +728,7 @@ class PPOTrainer:
         finally:
             if bar is not None:
                 bar.close()
-            if self.collector is not None:
-                self.collector.shutdown()
-                self.collector = None
+            self.close_collector()
         summary = {"run_dir": str(self.run_dir), "counters": dict(self.counters), "last": last,
                    "resume_note": self.resume_note, "collector_nodes": list(self.collector_nodes)}
         return summary

@@ -26,6 +26,7 @@ from torch import nn
 from . import checkpoint as ckpt
 from ..env.observation import ObsLayout
 from .models import make_policy_net, masked_dist
+from .process import inference_threads, policy_threads
 
 __all__ = ["SHIPPED_FORMAT", "export_policy", "load_shipped", "ShippedPolicy"]
 
@@ -42,6 +43,8 @@ class ShippedPolicy:
         self.n_actions = n_actions
         #: EnvConfig settings the policy needs (checked, never applied behind the user's back)
         self.requires = dict(requires)
+        #: torch threads of its forward pass (tipcue.rl.process.policy_threads: 1; None: the process's)
+        self.torch_threads = policy_threads()
 
     def _needs(self) -> str:
         return ", ".join(f"{k}={v!r}" for k, v in self.requires.items())
@@ -54,7 +57,7 @@ class ShippedPolicy:
                 f"policy {self.name!r} was trained on observations of {self.obs_dim} floats and {self.n_actions} "
                 f"actions; got observations {obs.shape} and masks {mask.shape}: use an env with EnvConfig({self._needs()})"
             )
-        with torch.no_grad():
+        with torch.no_grad(), inference_threads(self.torch_threads):
             d = masked_dist(self.net(torch.from_numpy(obs)), torch.from_numpy(mask))
             return d.mode.numpy()
 
@@ -64,6 +67,7 @@ def export_policy(checkpoint_path: str | os.PathLike, out_dir: str | os.PathLike
     """Write ``NAME.pt`` (policy weights) and ``NAME.json`` (``card`` plus the network's shape and the
     env settings it requires, e.g. ``{"n_obs_targets": 32}``) from a training checkpoint."""
     state = ckpt.load_checkpoint(checkpoint_path)
+    ckpt.require_keys(state, checkpoint_path, "model_meta", "model")
     meta = state["model_meta"]
     cfg = state.get("config", {})
     policy_state = {k[len("policy."):]: v for k, v in state["model"].items() if k.startswith("policy.")}
@@ -97,10 +101,17 @@ def load_shipped(card_path: str | os.PathLike, n_obs_targets: int | None = None,
     if options:
         raise ValueError(f"shipped policies take no options, got {sorted(options)}")
     card_path = Path(card_path)
-    card = json.loads(card_path.read_text())
-    if card.get("format") != SHIPPED_FORMAT:
-        raise ValueError(f"{card_path}: not a {SHIPPED_FORMAT} policy card")
-    state = torch.load(card_path.parent / card["weights"], map_location="cpu", weights_only=True)
+    expected = f"a {SHIPPED_FORMAT} policy card (JSON, written by train/export_policy.py)"
+    try:
+        card = json.loads(card_path.read_text())
+    except (OSError, ValueError) as exc:
+        raise ckpt.LoadError(f"{card_path}: not readable ({ckpt.load_error_reason(exc)}); expected {expected}") from None
+    if not isinstance(card, dict) or card.get("format") != SHIPPED_FORMAT or "weights" not in card:
+        raise ckpt.LoadError(f"{card_path}: not a {SHIPPED_FORMAT} policy card; expected {expected}")
+    weights = card_path.parent / card["weights"]
+    state = ckpt.read_torch_file(weights, f"the weights of policy {card.get('name')!r} (written by train/export_policy.py)")
+    if not isinstance(state, dict) or state.get("format") != SHIPPED_FORMAT or "policy" not in state:
+        raise ckpt.LoadError(f"{weights}: not the weights of a {SHIPPED_FORMAT} policy")
     meta = state["model_meta"]
     needs = dict(card.get("requires", {}))
     if n_obs_targets is not None and "n_obs_targets" in needs and int(n_obs_targets) != int(needs["n_obs_targets"]):

@@ -58,6 +58,7 @@ from gymnasium import spaces
 __all__ = [
     "ToyConfig",
     "ToyAsyncEnv",
+    "ToyEnvFault",
     "make_toy_env",
     "oracle_rate",
     "oracle_actions",
@@ -65,6 +66,10 @@ __all__ = [
 ]
 
 _EPS = 1e-9
+
+
+class ToyEnvFault(RuntimeError):
+    """The failure :attr:`ToyConfig.fail_at_step` asks for."""
 
 
 @dataclass(frozen=True)
@@ -84,6 +89,9 @@ class ToyConfig:
     terminate_prob: float = 0.25
     seed: int | None = None
     log: bool = False
+    #: raise ``ToyEnvFault`` at this env step, counted over the env's life (0: at its first reset);
+    #: a way to test how a collector or a training run handles an env that fails
+    fail_at_step: int | None = None
 
     def __post_init__(self) -> None:
         def check(cond: bool, field: str, allowed: str) -> None:
@@ -100,6 +108,8 @@ class ToyConfig:
         check(self.fail_duration > 0, "fail_duration", "> 0")
         check(self.relay >= 0, "relay", ">= 0")
         check(0.0 <= self.terminate_prob <= 1.0, "terminate_prob", "in [0, 1]")
+        check(self.fail_at_step is None or (isinstance(self.fail_at_step, int) and self.fail_at_step >= 0),
+              "fail_at_step", "None or an int >= 0")
 
     @property
     def obs_dim(self) -> int:
@@ -162,6 +172,7 @@ class ToyAsyncEnv(ParallelEnv):
         self.t = 0.0
         self._t_end = cfg.episode_time
         self._terminating = False
+        self._steps_taken = 0  # resets and steps over the env's life (for fail_at_step)
 
     # -- PettingZoo API ---------------------------------------------------------------------
     def observation_space(self, agent: str) -> spaces.Dict:
@@ -170,8 +181,16 @@ class ToyAsyncEnv(ParallelEnv):
     def action_space(self, agent: str) -> spaces.Discrete:
         return self._act_space
 
+    def _count_step(self) -> None:
+        at = self.config.fail_at_step
+        if at is not None and self._steps_taken >= at:
+            raise ToyEnvFault(f"toy env: failing at step {self._steps_taken} as configured (fail_at_step={at})")
+        self._steps_taken += 1
+
     def reset(self, seed: int | None = None, options: dict | None = None):
         cfg = self.config
+        if self._steps_taken == 0:
+            self._count_step()  # fail_at_step=0: the first reset fails
         if seed is not None:
             self._rng = np.random.default_rng(seed)
         S = cfg.n_agents
@@ -197,6 +216,7 @@ class ToyAsyncEnv(ParallelEnv):
         cfg = self.config
         if not self.agents:
             raise RuntimeError("step() called on a finished episode: call reset() first")
+        self._count_step()
         S = cfg.n_agents
         deciding = np.flatnonzero(self._needs)
         for i in deciding:
