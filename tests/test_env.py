@@ -242,7 +242,7 @@ def test_missing_action_and_unknown_agent_raise():
         (dict(min_elevation_deg=95.0), "min_elevation_deg"),
         (dict(alt_km=150.0), "alt_km"),
         (dict(seed=-2), "seed"),
-        (dict(render_mode="human"), "render_mode"),
+        (dict(render_mode="ansi"), "render_mode"),  # "human" is accepted (tests/test_client_conventions.py)
         (dict(knowledge="psychic"), "knowledge"),
         (dict(walker_planes=0, constellation="walker"), "walker_planes"),
     ],

@@ -62,7 +62,7 @@ from .actions import (
 from . import _instants
 from .config import EnvConfig, control_steps
 from .events import FAILED_ALREADY_IMAGED, FAILED_WINDOW_CLOSED, EventLog
-from .observation import PLUS_EPISODE_SCALE_S, PLUS_TIME_CAP_S, TIME_SCALE_S, ObsLayout
+from .observation import PLUS_COUNT_CAP, PLUS_EPISODE_SCALE_S, PLUS_TIME_CAP_S, TIME_SCALE_S, ObsLayout
 
 #: The compiled loop's links where it makes no broadcast (read-only, as ``Knowledge.links()``'s free ones).
 _NO_LINKS = np.zeros((0, 0), dtype=bool)
@@ -277,7 +277,7 @@ class TipCueSimulation:
         lay = self.layout
         g = lay.plus_global.start
         cap = PLUS_TIME_CAP_S
-        obs[:, g] = counts / self.n_obs
+        obs[:, g] = np.minimum(counts / self.n_obs, PLUS_COUNT_CAP)
         obs[:, g + 1] = np.minimum(t - self.last_scan_end_s[sats], cap) / TIME_SCALE_S
         obs[:, g + 2] = self._coverage_age_s(sats, t) / TIME_SCALE_S
         obs[:, g + 3] = (self.k_final * self.control_period_s - t) / PLUS_EPISODE_SCALE_S

@@ -19,13 +19,13 @@ class TipCueGymEnv(gymnasium.Env):
     end of the episode); its reward sums what the learner received meanwhile, ``info["dt"]`` is the
     simulated time the action took and ``info["action_mask"]`` (also ``action_masks()``) the mask of
     the new observation; the last step's info also holds ``episode_metrics`` (as :meth:`metrics`).
-    Observations are the flat 12 + 7N floats of the parallel env.
+    Observations are the flat 12 + 7N floats of the parallel env, in its bounded Box.
 
     Through Gymnasium wrappers (``gymnasium.make`` adds some), reach the mask with
     ``env.get_wrapper_attr("action_masks")()`` or ``env.unwrapped.action_masks()``.
     """
 
-    metadata = {"render_modes": ["rgb_array", "rgb_array_list"], "render_fps": 15}
+    metadata = {k: TipCueParallelEnv.metadata[k] for k in ("render_modes", "render_fps")}
 
     def __init__(self, config: EnvConfig | None = None, *, learner: int = 0, peer_policy=None, **overrides):
         self.parallel = TipCueParallelEnv(config, **overrides)
@@ -38,10 +38,12 @@ class TipCueGymEnv(gymnasium.Env):
             raise ValueError(f"peer_policy must be callable as policy(obs, info) -> actions, got {peer_policy!r}")
         self.learner = int(learner)
         self.render_mode = self.parallel.render_mode
+        self.metadata = {**self.metadata, "render_modes": self.parallel.metadata["render_modes"]}  # drawable here
+        self.parallel.render_options.setdefault("sat", self.learner)  # frames centred on the learner
         self.peer_policy = peer_policy
         self._agent = agent_name(self.learner)
         cfg = self.parallel.config
-        self.observation_space = spaces.Box(-np.inf, np.inf, (cfg.obs_size,), np.float32)
+        self.observation_space = self.parallel.observation_space(self._agent)["observation"]
         self.action_space = spaces.Discrete(cfg.n_obs_targets + 1)
         self._mask = None
         self._obs = None
@@ -71,9 +73,8 @@ class TipCueGymEnv(gymnasium.Env):
         return obs_l, reward, False, done, info_l
 
     def render(self):
-        """The parallel env's frame (``"rgb_array"``) or frames at a steady simulated rate since the
-        last call (``"rgb_array_list"``), centred on the learner by default."""
-        self.parallel.render_options.setdefault("sat", self.learner)
+        """The parallel env's frame (``"rgb_array"``), frames at a steady simulated rate since the
+        last call (``"rgb_array_list"``) or its window (``"human"``), centred on the learner by default."""
         return self.parallel.render()
 
     def close(self):

@@ -24,7 +24,8 @@ The **plus** variant (``EnvConfig(observation="plus")``, opt-in; the paper's Tab
 default) appends 4 + N floats after these, so every Table 1 slice keeps its place:
 
 =====================  ======  ==================================================================  =============
-``known_count``        1       the satellite's upcoming targets, all of them (not capped at N), / N  1 / N
+``known_count``        1       the satellite's upcoming targets, all of them (not capped at N), / N, 1 / N
+                               capped at 10 (10 N targets)
 ``since_scan``         1       time since the satellite's last scan ended (or since t = 0), capped   / 1000 s
                                at 10,000 s
 ``coverage_age``       1       how stale the constellation's scans are where a scan started now     / 1000 s
@@ -36,6 +37,14 @@ default) appends 4 + N floats after these, so every Table 1 slice keeps its plac
 ``other_open``         N       for each target, when its next window of any *other* satellite      / 1000 s
                                opens, relative to now (0 if open), capped at 10,000 s (10 = none)
 =====================  ======  ==================================================================  =============
+
+**Bounds.** Every value lies in the finite box of :func:`observation_bounds`, derived from each
+quantity's definition: unit vectors and their components in [-1, 1], the pointing error in
+[0, pi], priorities in [0, 1]; times relative to now within the episode's duration (windows lie in
+[0, episode], the clock too); positions and velocities from the orbit (a circular orbit's radius
+within :data:`ORBIT_RADIUS_MARGIN` of its own, the speed from vis-viva at the lowest radius plus the
+Earth's rotation); relative target positions from the orbit radius plus the Earth's; the body rate
+from angular momentum (:func:`body_rate_bound_rad_s`); the plus block's caps.
 """
 
 from __future__ import annotations
@@ -45,7 +54,7 @@ import math
 
 import numpy as np
 
-from ..orbit.constants import OMEGA_EARTH_RAD_S, R_EARTH_M
+from ..orbit.constants import MU_EARTH_M3_S2, OMEGA_EARTH_RAD_S, R_EARTH_M
 
 RATE_SCALE_RAD_S = math.radians(3.0)
 POSITION_SCALE_M = R_EARTH_M
@@ -59,6 +68,14 @@ OBSERVATIONS = ("paper", "plus")
 PLUS_TIME_CAP_S = 10_000.0
 PLUS_EPISODE_SCALE_S = 10_000.0
 PLUS_GLOBAL = 4
+#: The plus block's count cap, in units of N (``known_count`` <= this).
+PLUS_COUNT_CAP = 10.0
+#: Every orbit's radius stays within this fraction of its initial circular radius a: J2 moves it by
+#: about J2 (R_E / a)^2 a (< 0.1 % in low orbit), drag only lowers it.
+ORBIT_RADIUS_MARGIN = 0.02
+#: Both initial attitude states turn slower than this: ``"random"`` at most sqrt(3) 1e-4 rad/s,
+#: ``"nadir"`` with the Hill frame (the orbit's rate, about 1e-3 rad/s in low orbit).
+INITIAL_BODY_RATE_MAX_RAD_S = 0.01
 
 
 @dataclasses.dataclass(frozen=True)
@@ -158,6 +175,64 @@ class ObsLayout:
             "window_open_in_s": obs[..., self.window_open] * TIME_SCALE_S,
             "window_close_in_s": obs[..., self.window_close] * TIME_SCALE_S,
         }
+
+
+def body_rate_bound_rad_s(satellite, wheel_max_speed_rad_s: float, initial_wheel_speed_max_rad_s: float) -> float:
+    """An upper bound of the body rate ``|omega_BN|`` [rad/s] over any episode of a satellite with
+    mass properties ``satellite`` (:class:`tipcue.attitude.model.SatelliteParameters`), wheel speeds
+    within +-``wheel_max_speed_rad_s`` (the flight software's predictive limit) and initial wheel
+    speeds within +-``initial_wheel_speed_max_rad_s``.
+
+    No external torque acts on the attitude, so the total angular momentum keeps its initial
+    magnitude ``|H0| <= I_max w0 + sqrt(3) Js W0`` (``w0``: :data:`INITIAL_BODY_RATE_MAX_RAD_S`). In
+    body axes ``I omega = H - Js W`` (``I`` the bus-plus-wheels inertia, diagonal), so
+    ``|omega| <= (|H0| + sqrt(3) Js W_max) / I_min``.
+    """
+    inertia = np.asarray(satellite.total_inertia_B_kg_m2, dtype=float)
+    js = float(satellite.wheel_spin_inertia_kg_m2)
+    sqrt3 = math.sqrt(3.0)
+    h0 = inertia.max() * INITIAL_BODY_RATE_MAX_RAD_S + sqrt3 * js * initial_wheel_speed_max_rad_s
+    return float((h0 + sqrt3 * js * wheel_max_speed_rad_s) / inertia.min())
+
+
+def observation_bounds(layout: ObsLayout, *, episode_s: float, orbit_radius_m, body_rate_max_rad_s: float):
+    """``(low, high)``, float32 [layout.size] each: bounds that every observation of an episode of
+    ``episode_s`` seconds meets, for circular orbits of radii ``orbit_radius_m`` (one or [S]) and
+    body rates up to ``body_rate_max_rad_s`` (see :func:`body_rate_bound_rad_s`). Each bound is
+    derived from the quantity's definition (see the module docstring), so the box holds whatever
+    the policy does; rounded to float32 like the observations themselves, it holds them exactly."""
+    radii = np.asarray(orbit_radius_m, dtype=float)
+    r_max = float(radii.max()) * (1.0 + ORBIT_RADIUS_MARGIN)
+    a_min, m = float(radii.min()), ORBIT_RADIUS_MARGIN
+    # vis-viva v^2 = mu (2 / r - 1 / a) at the lowest radius a (1 - m) of an orbit of size a
+    v_eci_max = math.sqrt(MU_EARTH_M3_S2 / a_min * (1.0 + m) / (1.0 - m))
+    v_ecef_max = v_eci_max + OMEGA_EARTH_RAD_S * r_max
+    rate_max = body_rate_max_rad_s + OMEGA_EARTH_RAD_S  # relative to the Earth
+    lay, low, high = layout, np.zeros(layout.size), np.zeros(layout.size)
+
+    def put(sl, lo, hi):
+        low[sl], high[sl] = lo, hi
+
+    put(lay.omega, -rate_max / RATE_SCALE_RAD_S, rate_max / RATE_SCALE_RAD_S)
+    put(lay.boresight, -1.0, 1.0)
+    put(lay.r_ecef, -r_max / POSITION_SCALE_M, r_max / POSITION_SCALE_M)
+    put(lay.v_ecef, -v_ecef_max / VELOCITY_SCALE_M_S, v_ecef_max / VELOCITY_SCALE_M_S)
+    put(lay.priority, 0.0, 1.0)
+    reach = (r_max + R_EARTH_M) / TARGET_DISTANCE_SCALE_M  # satellite to a point on the Earth
+    put(lay.target_hill, -reach, reach)
+    put(lay.pointing_error, 0.0, math.pi / ANGLE_SCALE_RAD)
+    # Windows lie in [0, episode_s], the clock too; a listed window has not closed yet.
+    put(lay.window_open, -episode_s / TIME_SCALE_S, episode_s / TIME_SCALE_S)
+    put(lay.window_close, 0.0, episode_s / TIME_SCALE_S)
+    if lay.plus:
+        g = lay.plus_global.start
+        capped = min(PLUS_TIME_CAP_S, episode_s) / TIME_SCALE_S  # ages since t = 0 at most, capped
+        put(g, 0.0, PLUS_COUNT_CAP)
+        put(g + 1, 0.0, capped)
+        put(g + 2, 0.0, capped)
+        put(g + 3, 0.0, episode_s / PLUS_EPISODE_SCALE_S)
+        put(lay.other_open, 0.0, PLUS_TIME_CAP_S / TIME_SCALE_S)
+    return low.astype(np.float32), high.astype(np.float32)
 
 
 def _observation_kernel(out, t_s, theta_rad, r, v, dcm_NB, omega_B, rows, w_target, w_t_open, w_t_close, tgt_ecef,

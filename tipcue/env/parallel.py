@@ -4,19 +4,48 @@ from __future__ import annotations
 
 import dataclasses
 import numbers
+import os
+import sys
 
 import gymnasium
 import numpy as np
 from gymnasium import spaces
+from gymnasium.utils import seeding
 from pettingzoo import ParallelEnv
 
-from .config import EnvConfig, control_steps
+from ..attitude.config import RPM_TO_RAD_S
+from .config import RENDER_MODES, EnvConfig, control_steps
 from .core import TipCueSimulation
 from .metrics import EpisodeMetrics, episode_metrics
+from .observation import body_rate_bound_rad_s, observation_bounds
 
 
 def agent_name(index: int) -> str:
     return f"sat_{index}"
+
+
+def display_available() -> bool:
+    """A window can be opened here: macOS and Windows always have a desktop; elsewhere (X11,
+    Wayland) ``DISPLAY`` or ``WAYLAND_DISPLAY`` must be set."""
+    return sys.platform in ("darwin", "win32") or bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
+def drawable_render_modes() -> list[str]:
+    """The render modes this machine can draw: every mode of ``EnvConfig.render_mode``, less
+    ``"human"`` without a display. An env's ``metadata["render_modes"]`` lists these."""
+    return [m for m in RENDER_MODES if m is not None and (m != "human" or display_available())]
+
+
+def observation_box(config: EnvConfig, sim: TipCueSimulation) -> spaces.Box:
+    """The flat observation's Box, with the true bounds of :func:`~tipcue.env.observation.observation_bounds`."""
+    rate_max = body_rate_bound_rad_s(
+        sim.attitude.satellite, sim.attitude_config.wheel_max_speed_rad_s,
+        config.initial_wheel_speed_max_rpm * RPM_TO_RAD_S,
+    )  # fmt: skip
+    low, high = observation_bounds(
+        sim.layout, episode_s=sim.episode_s, orbit_radius_m=sim.constellation.a_m, body_rate_max_rad_s=rate_max
+    )
+    return spaces.Box(low, high, dtype=np.float32)
 
 
 class TipCueParallelEnv(ParallelEnv):
@@ -24,7 +53,8 @@ class TipCueParallelEnv(ParallelEnv):
 
     ``step(actions)`` uses the actions of the agents that must decide (``infos[agent]["needs_action"]``)
     and ignores the others' entries; it simulates until at least one agent's action ends. Each
-    agent's observation is ``{"observation": [12 + 7N] float32, "action_mask": [N + 1] int8}``; its
+    agent's observation is ``{"observation": [12 + 7N] float32, "action_mask": [N + 1] int8}``
+    (the observation Box has true finite bounds: see :func:`~tipcue.env.observation.observation_bounds`); its
     info carries exactly ``needs_action`` (bool), ``dt`` (simulated seconds since its last decision)
     and ``t`` (the clock), the same three numeric keys at every step, so that readers which turn
     infos into arrays (TorchRL's ``PettingZooWrapper``) work. Rewards are those received during the
@@ -34,9 +64,13 @@ class TipCueParallelEnv(ParallelEnv):
     Observations are refreshed for the agents that must decide (and for every agent at reset and at
     the end of the episode); an agent that is busy keeps the observation of its last decision, which
     it does not act on. ``EnvConfig(observe_all=True)`` refreshes every agent at every step instead.
+
+    ``np_random`` is a numpy ``Generator`` for wrappers that draw (SuperSuit's ``frame_skip_v0``):
+    seeded by ``reset(seed=...)`` (as Gymnasium's ``seeding.np_random(seed)``, a stream apart from
+    the episode's own draws, which it never changes), else by ``EnvConfig.seed`` on first use.
     """
 
-    metadata = {"name": "tipcue_v0", "render_modes": ["rgb_array", "rgb_array_list"], "render_fps": 15, "is_parallelizable": True}
+    metadata = {"name": "tipcue_v0", "render_modes": [m for m in RENDER_MODES if m], "render_fps": 15, "is_parallelizable": True}
 
     def __init__(self, config: EnvConfig | None = None, **overrides):
         if config is None:
@@ -47,27 +81,32 @@ class TipCueParallelEnv(ParallelEnv):
             raise ValueError(f"config must be a tipcue.EnvConfig, got {type(config).__name__}")
         self.config = config
         self.render_mode = config.render_mode
+        # What this machine can draw: "human" needs a display (PettingZoo's render_test and
+        # Gymnasium's check_env try every listed mode).
+        self.metadata = {**type(self).metadata, "render_modes": drawable_render_modes()}
         # Rendering: what render() draws (see tipcue.render.env_view.DEFAULT_OPTIONS); the renderer
         # (OpenGL context, render model, textures) is made on the first render() call, never before.
         self.render_options: dict = {}
         self._renderer = None
+        self._window = None
         self._frames: list[np.ndarray] = []
         self.sim = TipCueSimulation(config)
-        if self.render_mode == "rgb_array_list":
+        if self.render_mode in ("rgb_array_list", "human"):
             sim = self.sim
             sim.frame_period_k = control_steps(config.render_interval_s, sim.control_period_s, "render_interval_s")
-            sim.on_frame = self._capture_frame
+            sim.on_frame = self._capture_frame if self.render_mode == "rgb_array_list" else self._show_frame
         n = self.sim.n_satellites
         self.possible_agents = [agent_name(i) for i in range(n)]
         self._index = {a: i for i, a in enumerate(self.possible_agents)}
         self.agents: list[str] = []
         n_act = config.n_obs_targets + 1
         self._observation_space = spaces.Dict({
-            "observation": spaces.Box(-np.inf, np.inf, (config.obs_size,), np.float32),
+            "observation": observation_box(config, self.sim),
             "action_mask": spaces.Box(0, 1, (n_act,), np.int8),
         })
         self._action_space = spaces.Discrete(n_act)
         self._seed_seq = np.random.SeedSequence(config.seed)
+        self._np_random: np.random.Generator | None = None
         self._obs = None
         self._mask = None
 
@@ -78,7 +117,22 @@ class TipCueParallelEnv(ParallelEnv):
         The renderer (an OpenGL context) is not copied; the copy makes its own on its first render()."""
         state = dict(self.__dict__)
         state["_renderer"] = None
+        state["_window"] = None
         return state
+
+    # ------------------------------------------------------------------ random numbers for wrappers
+    @property
+    def np_random(self) -> np.random.Generator:
+        """A numpy ``Generator`` for wrappers (SuperSuit's ``frame_skip_v0``), seeded at ``reset(seed=...)``."""
+        if self._np_random is None:
+            self._np_random, _ = seeding.np_random(self.config.seed)
+        return self._np_random
+
+    @np_random.setter
+    def np_random(self, value: np.random.Generator) -> None:
+        if not isinstance(value, np.random.Generator):
+            raise ValueError(f"np_random must be a numpy.random.Generator, got {type(value).__name__}")
+        self._np_random = value
 
     # ------------------------------------------------------------------ spaces
     def observation_space(self, agent):
@@ -100,12 +154,15 @@ class TipCueParallelEnv(ParallelEnv):
             if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0:
                 raise ValueError(f"seed must be an int >= 0 or None, got {seed!r}")
             self._seed_seq = np.random.SeedSequence(int(seed))
+            self._np_random, _ = seeding.np_random(int(seed))
         (episode_seed,) = self._seed_seq.spawn(1)
         self.sim.reset(episode_seed)
         self.agents = list(self.possible_agents)
         if self.render_mode == "rgb_array_list":
             self._frames = []
             self._capture_frame()
+        elif self.render_mode == "human":
+            self._show_frame()
         self._obs, self._mask = self.sim.observe(np.arange(self.sim.n_satellites))
         return self._observations(), self._infos()
 
@@ -206,7 +263,10 @@ class TipCueParallelEnv(ParallelEnv):
         "both", ``sat``, ``width``, ``height``, ``markers``). With ``"rgb_array_list"``: the list of
         frames drawn at reset and then every ``EnvConfig.render_interval_s`` of simulated time since
         the previous render() call (a steady simulated rate, however long the steps are; drawing them
-        does not change the episode). Without a render mode: warns, returns None.
+        does not change the episode). With ``"human"``: those same frames are shown in a window as
+        the episode plays (from reset() on, as Gymnasium's human mode does) and render() shows the
+        instant now, returning None; with no display it raises a ``RuntimeError`` saying so (use
+        ``"rgb_array"``). Without a render mode: warns, returns None.
 
         The renderer lives in :mod:`tipcue.render`, a layer above this one: it is imported and built
         here on the first call only, so an environment that never renders never loads it.
@@ -219,6 +279,9 @@ class TipCueParallelEnv(ParallelEnv):
         if self.render_mode == "rgb_array_list":
             frames, self._frames = self._frames, []
             return frames
+        if self.render_mode == "human":
+            self._show_frame()
+            return None
         return self._draw()
 
     def _draw(self) -> np.ndarray:
@@ -231,10 +294,23 @@ class TipCueParallelEnv(ParallelEnv):
     def _capture_frame(self) -> None:
         self._frames.append(self._draw())
 
+    def _show_frame(self) -> None:
+        if self._window is None:
+            import importlib
+
+            # Checks the display before anything is drawn (a clear error where there is none).
+            self._window = importlib.import_module("tipcue.render.window").FrameWindow(
+                "tipcue", self.metadata["render_fps"]
+            )
+        self._window.show(self._draw())
+
     def close(self):
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
+        if self._window is not None:
+            self._window.close()
+            self._window = None
 
     # ------------------------------------------------------------------ helpers
     def _observations(self):
