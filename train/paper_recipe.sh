@@ -45,8 +45,9 @@ elif [ -f "$run/checkpoint.pt" ]; then
   $py train/ppo.py --resume "$run" --total-frames "$ppo_frames" --no-progress --eval-episodes 0
 else
   echo "[$(date -u +%T)] $name: PPO from the clone ($ppo_frames frames)"
+  # one env per collector, as the shipped policies' runs collected (the smoke preset's default is now 4)
   $py train/ppo.py --preset smoke "${env_args[@]}" "${net_args[@]}" --init-from "$bc" --lr 1e-4 --total-frames "$ppo_frames" \
-      --keep-checkpoints --no-progress --eval-episodes 0 --run-dir "$run"
+      --envs-per-worker 1 --keep-checkpoints --no-progress --eval-episodes 0 --run-dir "$run"
 fi
 touch "$run/done"
 
