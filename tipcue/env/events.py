@@ -167,7 +167,9 @@ class EventLog:
         return out
 
     def to_json(self, path) -> Path:
+        """The tables as one JSON document at ``path`` (its folder created if needed)."""
         path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
         tables = self.tables()
         doc = {name: [dict(zip(t.dtype.names, row.tolist())) for row in t] for name, t in tables.items()}
         doc["t_end_s"] = self.t_end_s
