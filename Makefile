@@ -9,7 +9,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.tipcue-installed
 SYSTEM_PACKAGES := libegl1 libopengl0 libgl1-mesa-dri libosmesa6
 
-.PHONY: setup system-packages demo test bench clean
+.PHONY: setup system-packages demo test bench docs clean
 
 system-packages:
 	@if command -v dpkg >/dev/null 2>&1; then \
@@ -43,6 +43,11 @@ bench: setup
 	$(PY) bench/access_windows.py
 	$(PY) bench/env_throughput.py
 	$(PY) bench/render_fps.py
+
+# The documentation site with the API reference, from docs/ and the docstrings: HTML in build/docs/
+# (open build/docs/index.html). --strict: any warning, a broken link included, fails the build.
+docs: setup
+	$(VENV)/bin/mkdocs build --strict -f docs/api/mkdocs.yml
 
 clean:
 	rm -rf $(VENV) build dist .pytest_cache

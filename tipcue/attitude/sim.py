@@ -79,6 +79,9 @@ def random_initial_state(rng: np.random.Generator, n_satellites: int, max_wheel_
 class AttitudeSim:
     """S satellites' attitude dynamics (MuJoCo, RK4) under MRP steering + rate-servo flight software.
 
+    After construction (and after every :meth:`reset`) all satellites are at rest at the identity
+    attitude (or the given state) and in ``HOLD`` of that attitude.
+
     Parameters
     ----------
     n_satellites : int
@@ -91,9 +94,6 @@ class AttitudeSim:
         Earth rotation angle at t = 0 [rad]; default: that of ``tipcue.orbit.DEFAULT_EPOCH_UTC``.
     xml_path : path, optional
         Satellite MJCF (default tipcue's ``models/satellite.xml``).
-
-    After construction (and after every :meth:`reset`) all satellites are at rest at the identity
-    attitude (or the given state) and in ``HOLD`` of that attitude.
     """
 
     def __init__(
@@ -217,6 +217,8 @@ class AttitudeSim:
     def reset(self, sigma_BN, omega_BN_B, wheel_speed_rad_s, t_s: float = 0.0, integral_rate_error=None) -> None:
         """Set every satellite's state at time ``t_s`` and put it in ``HOLD`` of that attitude.
 
+        Wheel angles are set to 0.
+
         Parameters
         ----------
         sigma_BN : array [S, 3]
@@ -231,8 +233,6 @@ class AttitudeSim:
         integral_rate_error : array [S, 3], optional
             The rate servo's integral ``z`` [rad] to start from (default zeros; finite), e.g. to
             restore a saved flight-software state; the servo clips its next value to the limit.
-
-        Wheel angles are set to 0.
         """
         n = self.n_satellites
         sigma = self._array(sigma_BN, "sigma_BN", (n, 3))

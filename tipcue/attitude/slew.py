@@ -68,6 +68,8 @@ def slew(
 ) -> SlewResult:
     """Slew one satellite from rest at ``sigma_BN = 0`` to the inertial attitude ``sigma_RN``.
 
+    The flight software runs in ``HOLD`` of ``sigma_RN`` (three-axis pointing) from t = 0.
+
     Parameters
     ----------
     sigma_RN : array [3]
@@ -79,8 +81,6 @@ def slew(
     config : AttitudeConfig, optional
         Flight software settings (default: the paper's profile, ``attitude_config("paper")``;
         ``attitude_config("bsk-rl-defaults")`` for BSK-RL's own gains), Tc = 1 s.
-
-    The flight software runs in ``HOLD`` of ``sigma_RN`` (three-axis pointing) from t = 0.
     """
     cfg = config if config is not None else AttitudeConfig()
     sim = AttitudeSim(1, cfg, xml_path=xml_path)

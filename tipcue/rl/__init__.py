@@ -3,20 +3,21 @@
 Layering: this package sits above the env (``tipcue.parallel_env`` is imported lazily, inside
 :func:`tipcue.rl.envs.make_parallel_env`), and nothing below it imports it.
 
-Modules
--------
-``adapter``     :class:`AsyncMultiAgentEnv` -- TorchRL ``EnvBase`` of any env following the contract
-``sequences``   :class:`DecisionSequencer` -- per-step rollouts -> per-agent decisions, carry-over
-``gae``         :func:`semi_mdp_gae` -- ``gamma ** dt`` GAE (optionally the reward discounted too)
-``models``      :class:`ActorCritic`, :class:`DecidingActor`, :class:`MaskedCategorical`
-``toy``         :class:`ToyAsyncEnv` -- small async env with a known optimum (tests, smoke checks)
-``envs``        :class:`EnvFactory` -- picklable env constructors for (multi-process / Ray) collectors
-``config``      :class:`PPOConfig`, ``PRESETS`` (ring6, ring12, string3, string6, smoke, toy)
-``ppo``         :class:`PPOTrainer` -- the training loop, checkpoints, resume, logs
-``checkpoint``  atomic checkpoints, :func:`load_policy` for rollouts
-``evaluate``    PettingZoo-loop evaluation of policies
-``plotting``    learning-curve PNG from the CSV logs
-``ray_local``   :func:`local_cluster` -- a multi-node Ray cluster on this machine (loopback)
+Its modules:
+
+* ``adapter``     :class:`AsyncMultiAgentEnv` -- TorchRL ``EnvBase`` of any env following the contract
+* ``sequences``   :class:`DecisionSequencer` -- per-step rollouts -> per-agent decisions, carry-over
+* ``gae``         :func:`semi_mdp_gae` -- ``gamma ** dt`` GAE (optionally the reward discounted too)
+* ``models``      :class:`ActorCritic`, :class:`DecidingActor`, :class:`MaskedCategorical`
+* ``toy``         :class:`ToyAsyncEnv` -- small async env with a known optimum (tests, smoke checks)
+* ``envs``        :class:`EnvFactory` -- picklable env constructors for (multi-process / Ray) collectors
+* ``config``      :class:`PPOConfig`, ``PRESETS`` (ring6, ring12, string3, string6, smoke, toy)
+* ``ppo``         :class:`PPOTrainer` -- the training loop, checkpoints, resume, logs
+* ``checkpoint``  atomic checkpoints, :func:`load_policy` for rollouts, one-line load errors
+* ``safe_pickle`` env states unpickled through an allow-list (a checkpoint cannot run code)
+* ``evaluate``    PettingZoo-loop evaluation of policies
+* ``plotting``    learning-curve PNG from the CSV logs
+* ``ray_local``   :func:`local_cluster` -- a multi-node Ray cluster on this machine (loopback)
 """
 
 from __future__ import annotations

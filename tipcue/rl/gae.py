@@ -58,12 +58,14 @@ def semi_mdp_gae(
 
     Args:
         reward: ``R_k``, rewards summed over ``(t_k, t_{k+1}]``.
-        value, next_value: ``V(o_k)`` and ``V(o_{k+1})`` (the observation at the end of the
-            decision; used when not terminated).
+        value: ``V(o_k)``.
+        next_value: ``V(o_{k+1})`` (the observation at the end of the decision; used when not
+            terminated).
         dt: decision durations in seconds (any non-negative real).
         terminated: no bootstrap after this decision.
         done: the lambda chain ends after this decision (terminated, truncated, batch end).
-        gamma: discount rate per second; lmbda: GAE lambda.
+        gamma: discount rate per second.
+        lmbda: GAE lambda.
         reward_at_end: discount ``R_k`` by ``gamma**dt_k`` too (see module doc).
         valid: optional mask; invalid (padding) entries get zero advantage and never leak into
             valid ones (they are treated as chain ends).
