@@ -9,7 +9,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.tipcue-installed
 SYSTEM_PACKAGES := libegl1 libopengl0 libgl1-mesa-dri libosmesa6
 
-.PHONY: setup system-packages demo test bench docs clean
+.PHONY: setup system-packages demo test test-fast bench docs clean
 
 system-packages:
 	@if command -v dpkg >/dev/null 2>&1; then \
@@ -34,8 +34,13 @@ setup: system-packages $(STAMP)
 demo: setup
 	$(VENV)/bin/tipcue demo
 
+# The whole suite (CI runs it), with its 15 slowest tests. `make test-fast`: the edit-test loop,
+# without the tests marked slow (more than a few seconds each: training runs, worker processes, Ray).
 test: setup
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q --durations=15
+
+test-fast: setup
+	$(PY) -m pytest -q -m "not slow" --durations=10
 
 bench: setup
 	$(PY) bench/orbit_ephemeris.py

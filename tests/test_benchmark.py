@@ -109,6 +109,7 @@ def test_a_cell_reruns_to_the_same_result(tmp_path):
     assert ResultsTable(tmp_path).details(cell) == det_fresh
 
 
+@pytest.mark.slow  # starts 2 worker processes
 def test_parallel_runner_matches_serial(tmp_path):
     cells = [Cell(p, "ring", s, 1500.0, "free", 1, 0.06) for p in ("random", "oracle") for s in (1, 2)]
     run_grid(cells, tmp_path / "serial", jobs=1, progress=False)
@@ -159,6 +160,7 @@ def test_relative_reward_table_matches_cells():
     assert t["x"]["all"] == (pytest.approx(100.0), pytest.approx(50.0), 2)
 
 
+@pytest.mark.slow  # 16 cells of 0.25 orbits and 10 figures
 def test_report_writes_tables_figures_and_claims(tmp_path):
     pytest.importorskip("matplotlib")
     grid = Grid(policies=("random", "greedy"), sats=(1, 6), comms=("free", "none"), constellations=("ring", "string"),

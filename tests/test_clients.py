@@ -159,6 +159,7 @@ def test_gymnasium_make_reaches_the_mask_through_its_wrappers():
     assert info["episode_metrics"] == env.get_wrapper_attr("metrics")()
 
 
+@pytest.mark.slow  # SB3's checker and a MaskablePPO learn call
 def test_sb3_check_env_and_maskable_ppo_steps():
     from sb3_contrib import MaskablePPO
     from stable_baselines3.common.env_checker import check_env
@@ -262,6 +263,7 @@ def test_pettingzoo_seed_and_aec_tests():
     api_test(parallel_to_aec(tipcue.parallel_env(n_satellites=2, episode_orbits=0.05)), num_cycles=60)
 
 
+@pytest.mark.slow
 def test_gymnasium_vector_envs_and_common_wrappers():
     from gymnasium.wrappers import ClipReward, NormalizeObservation, RecordEpisodeStatistics, TimeLimit
 

@@ -46,7 +46,11 @@ def _play(fields: dict, backend: str, policy: str):
     return env.event_log.tables(), state, sim
 
 
-@pytest.mark.parametrize("name", sorted(CASES))
+# The long episodes (3-6 orbits: the buffers' regrowth) are slow; the short ones stay in the fast tier.
+LONG = {"ring6-free", "string3-none", "ring6-plus"}
+
+
+@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.slow) if n in LONG else n for n in sorted(CASES)])
 def test_compiled_loop_plays_the_python_loops_episode(name):
     policy = "greedy" if name != "ring6-oracle" else "scan-when-few"
     tables_py, state_py, _ = _play(CASES[name], "numba-pyloop", policy)
@@ -57,7 +61,7 @@ def test_compiled_loop_plays_the_python_loops_episode(name):
         assert (tables_c[table] == tables_py[table]).all(), table
     for key in state_py:
         np.testing.assert_array_equal(state_c[key], state_py[key], err_msg=key)
-    if name in ("ring6-free", "string3-none", "ring6-plus"):  # long enough for the log's regrowth
+    if name in LONG:  # long enough for the log's regrowth
         assert sim.log.count("images") > 256
     if name == "ring6-free":  # and for the upcoming lists'
         assert sim.upcoming.kernel_arrays()[0].shape[1] > 64

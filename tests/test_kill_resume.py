@@ -16,10 +16,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+pytestmark = pytest.mark.slow  # four runs of train/ppo.py, three of them killed
+
 ROOT = Path(__file__).resolve().parent.parent
 TOTAL_FRAMES, BATCH = 6144, 512  # 12 iterations of the toy preset
+# --threads 1: a second torch thread only slows the tiny updates on a loaded 2-core machine
 FRESH = ["--preset", "toy", "--total-frames", str(TOTAL_FRAMES), "--frames-per-batch", str(BATCH),
-         "--checkpoint-every", "1", "--workers", "0", "--no-progress", "--no-plot", "--eval-episodes", "0"]
+         "--checkpoint-every", "1", "--workers", "0", "--threads", "1", "--no-progress", "--no-plot",
+         "--eval-episodes", "0"]
 
 
 def _iterations_logged(run: Path) -> int:

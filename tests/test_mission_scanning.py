@@ -83,6 +83,7 @@ def _brute_force_seen(r_ecef, t, u, appear, radius_m):
     return d, np.flatnonzero(np.any((d <= radius_m) & (appear[None] <= t[:, None]), axis=0))
 
 
+@pytest.mark.slow  # 15 scans of 90 s against a brute force over 30,000 targets
 @pytest.mark.parametrize("radius_m", [500e3, 1200e3])
 def test_scan_in_a_z_band_reveals_what_the_full_pass_and_brute_force_see(radius_m):
     """The env's path (``ZIndex``: only targets in the scan's band of z are tested) over 90 s scans

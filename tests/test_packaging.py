@@ -55,15 +55,17 @@ def test_models_are_found_from_the_checkout():
         assets.model_path("no_such_model.xml")
 
 
+@pytest.mark.slow  # three runs of the console script
 def test_console_script_version_and_help():
     out = subprocess.run([TIPCUE, "--version"], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == f"tipcue {tipcue.__version__}"
     helptext = subprocess.run([TIPCUE, "--help"], capture_output=True, text=True, check=True).stdout
     assert "demo" in helptext
     bad = subprocess.run([TIPCUE, "demo", "--sats", "0"], capture_output=True, text=True)
-    assert bad.returncode == 2 and "integer >= 1" in bad.stderr
+    assert bad.returncode == 2 and "an integer in 1-100" in bad.stderr
 
 
+@pytest.mark.slow  # the demo in a subprocess: a 4-orbit ground track, a picture and short episodes
 def test_demo_ground_track_facts_agree_with_physics(tmp_path):
     picture = tmp_path / "constellation.png"
     out = subprocess.run(
@@ -87,6 +89,7 @@ def test_demo_ground_track_facts_agree_with_physics(tmp_path):
         assert sat["westward_shift_per_orbit_deg"] == pytest.approx(shift, abs=1e-3)
 
 
+@pytest.mark.slow  # numba compiles the kernels afresh in the unpacked wheel (~40 s of CPU)
 def test_every_shipped_policy_loads_from_an_installed_wheel_and_plays(wheel, tmp_path):
     """The trained policies ship in the wheel (weights + card + model card) and, from the unpacked
     wheel alone, load by name, play an episode and refuse a mismatched env."""

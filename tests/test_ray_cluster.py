@@ -6,6 +6,8 @@ does."""
 
 from __future__ import annotations
 
+import shutil
+
 import pytest
 import ray
 import torch
@@ -14,6 +16,8 @@ from recording import RecordingTrainer, comparable
 from tipcue.rl.checkpoint import load_checkpoint
 from tipcue.rl.config import make_config
 from tipcue.rl.ray_local import local_cluster
+
+pytestmark = pytest.mark.slow  # a Ray cluster of two nodes, and Ray actors that import torch
 
 
 @pytest.fixture(scope="module")
@@ -27,7 +31,7 @@ def _config(run_dir, total_batches):
     return make_config(
         "toy", backend="ray", ray_collectors=2, ray_cpus_per_collector=1.0, ray_memory_gb=0.25,
         frames_per_batch=512, total_frames=512 * total_batches, run_dir=str(run_dir), progress=False,
-        loggers="csv", checkpoint_every=1, seed=5,
+        loggers="csv", checkpoint_every=1, keep_checkpoints=True, seed=5, threads=1,
     )
 
 
@@ -46,9 +50,11 @@ def test_ppo_on_two_nodes_collects_from_both_and_resumes_exactly(two_node_cluste
         decided = batch["agents", "mask"].sum(dim=(1, 2))
         assert (decided > 0).all(), decided
 
-    # stop after 2 batches, resume on the cluster: batch 3 and the weights equal the reference's
+    # the checkpoint the uninterrupted run wrote at batch 2 (its env states fetched from the live Ray
+    # actors), resumed in a new session on the cluster: batch 3 and the weights equal the reference's
     run = tmp_path / "run"
-    RecordingTrainer(_config(run, 3)).run(max_iterations=2)
+    run.mkdir()
+    shutil.copy(tmp_path / "ref" / "checkpoints" / "ckpt_000002.pt", run / "checkpoint.pt")
     state = load_checkpoint(run / "checkpoint.pt")
     assert state["collection"]["layout"] == ["ray", 2] and len(state["collection"]["envs"]) == 2
     resumed = RecordingTrainer(_config(run, 3), resume=run)

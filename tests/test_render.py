@@ -100,6 +100,7 @@ def test_env_render_shows_the_satellite_in_the_chase_view(env):
     env.render_options = {}
 
 
+@pytest.mark.slow  # a subprocess
 def test_rendering_off_creates_no_renderer():
     code = (
         "import sys, numpy as np, tipcue\n"
@@ -251,6 +252,7 @@ def test_backend_rule_sets_mujoco_gl_before_mujoco_is_imported():
     assert backend in ("egl", "osmesa") and env_value == backend and mujoco_loaded == "False"
 
 
+@pytest.mark.slow  # a subprocess
 def test_renders_headless_when_mujoco_was_imported_first():
     # mujoco imported first (as the environment does) picks its default (GLFW, no display here);
     # tipcue's renderer makes its own headless context regardless and leaves MUJOCO_GL alone.
@@ -268,6 +270,7 @@ def test_renders_headless_when_mujoco_was_imported_first():
     assert out.stdout.strip().endswith("None")
 
 
+@pytest.mark.slow  # a subprocess
 @pytest.mark.skipif(not render.gl.probe_osmesa()[0], reason="libosmesa6 is not installed")
 def test_osmesa_backend_renders_the_same_scene():
     code = (
@@ -319,6 +322,7 @@ def test_constellation_figure_at_any_time(env, tmp_path):
     assert img.shape[0] > 400 and img.shape[1] > 800 and img.std() > 20
 
 
+@pytest.mark.slow  # tipcue render in a subprocess: a PNG, an MP4 and the figure
 def test_cli_render_writes_png_mp4_and_the_figure(tmp_path):
     out = subprocess.run(
         [TIPCUE, "render", "--out", str(tmp_path), "--width", "160", "--height", "120", "--sats", "2",

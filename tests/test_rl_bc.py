@@ -18,8 +18,9 @@ ENV = dict(constellation="ring", n_satellites=3, target_rate_per_hour=1000.0, co
 
 
 @pytest.fixture(scope="module")
-def data():
-    return collect_teacher_data(ENV, make_policy("greedy", 8), n_episodes=6, seed=3, gamma=0.995)
+def data(greedy_teacher_data):
+    """6 greedy episodes (seeds 3-8), collected once for this file and tests/test_rl_slots.py."""
+    return greedy_teacher_data(ENV)
 
 
 def test_teacher_data_records_every_decision_and_semi_mdp_returns(data):
@@ -58,8 +59,10 @@ def test_teacher_data_records_every_decision_and_semi_mdp_returns(data):
     assert data.episode_rewards[0] == pytest.approx(sum(sum(r for r, _ in chains[a]) for a in chains), rel=1e-9)
 
 
-def test_clone_reproduces_the_teacher_beyond_chance(data):
-    model, report = clone(data, hidden=(64, 64), epochs=40, lr=3e-3, minibatch_size=256, seed=0)
+@pytest.mark.slow  # 40 epochs
+def test_clone_reproduces_the_teacher_beyond_chance(data, behaviour_clone):
+    # the same clone is tests/test_rl_slots.py's MLP reference (made once)
+    model, report = behaviour_clone(data, hidden=(64, 64), epochs=40, lr=3e-3, minibatch_size=256, seed=0)
     # on held-out episodes' decisions with a real choice (>= 2 legal actions)
     assert report.heldout_contested_n > 20, report
     assert report.heldout_contested_accuracy > report.heldout_contested_chance + 0.3, report
@@ -84,6 +87,7 @@ def test_ppo_init_from_loads_the_cloned_weights(data, tmp_path):
     assert env_options(cfg)["n_obs_targets"] == 8
 
 
+@pytest.mark.slow  # starts 2 processes
 def test_teacher_episodes_in_processes_give_the_same_data(data):
     """By name and in 2 processes: every array equal to the in-process run with the callable teacher."""
     two = collect_teacher_data(ENV, "greedy", n_episodes=3, seed=3, gamma=0.995, jobs=2)

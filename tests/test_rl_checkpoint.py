@@ -45,6 +45,7 @@ def test_save_is_atomic(tmp_path, monkeypatch):
     assert os.listdir(tmp_path) == ["checkpoint.pt"]  # no temp file left behind
 
 
+@pytest.mark.slow  # three training sessions
 def test_resume_reproduces_the_next_update(tmp_path):
     run_a = tmp_path / "a"
     a = PPOTrainer(make_config("toy", run_dir=str(run_a), **KW))

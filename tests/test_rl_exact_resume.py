@@ -15,32 +15,55 @@ from tipcue.rl.ppo import PPOTrainer
 
 # The toy env's decisions take 1-8 s on a 1 s step grid, so 256-frame batches always end with
 # decisions carried over to the next batch: a resume that lost the episodes would show.
-KW = dict(frames_per_batch=256, total_frames=6 * 256, checkpoint_every=1, keep_checkpoints=True,
-          progress=False, loggers="csv", seed=11)
+# 4 batches: 2 before the stop, 2 after the resume (the first continues the carried episodes, the
+# second shows the run goes on from there). One torch thread: the updates of these tiny nets are
+# not what is tested, and on a loaded 2-core machine 2 threads made them ~3x slower.
+N_BATCHES, N_BEFORE = 4, 2
+KW = dict(frames_per_batch=256, total_frames=N_BATCHES * 256, checkpoint_every=1, keep_checkpoints=True,
+          progress=False, loggers="csv", seed=11, threads=1)
 
 
 def flat(module):
     return torch.cat([p.detach().flatten() for p in module.parameters()])
 
 
-@pytest.mark.parametrize("workers,envs", [(0, 1), (2, 1), (0, 4), (2, 2)],
-                         ids=["in-process", "2-worker-processes", "in-process-4-envs", "2-workers-2-envs"])
+@pytest.fixture(scope="module")
+def uninterrupted(tmp_path_factory):
+    """``get(workers, envs)``: the uninterrupted reference run of a collector layout (its batches,
+    checkpoints, counters and final weights), run once and shared by both ways of stopping."""
+    runs = {}
+
+    def get(workers, envs):
+        if (workers, envs) not in runs:
+            ref = RecordingTrainer(make_config("toy", run_dir=str(tmp_path_factory.mktemp("ref")),
+                                               **dict(KW, workers=workers, envs_per_worker=envs)))
+            ref.run()
+            assert len(ref.batches) == N_BATCHES
+            runs[(workers, envs)] = ref
+        return runs[(workers, envs)]
+
+    return get
+
+
+@pytest.mark.parametrize("workers,envs", [
+    pytest.param(0, 1, id="in-process"),
+    pytest.param(2, 1, id="2-worker-processes", marks=pytest.mark.slow),  # each session starts 2 processes
+    pytest.param(0, 4, id="in-process-4-envs", marks=pytest.mark.slow),
+    pytest.param(2, 2, id="2-workers-2-envs", marks=pytest.mark.slow),
+])
 @pytest.mark.parametrize("where", ["mid_run_checkpoint", "end_of_session"])
-def test_resumed_batches_equal_those_of_an_uninterrupted_run(tmp_path, workers, envs, where):
+def test_resumed_batches_equal_those_of_an_uninterrupted_run(uninterrupted, tmp_path, workers, envs, where):
     kw = dict(KW, workers=workers, envs_per_worker=envs)
-    ref = RecordingTrainer(make_config("toy", run_dir=str(tmp_path / "ref"), **kw))
-    ref.run()
-    assert len(ref.batches) == 6
+    ref = uninterrupted(workers, envs)
 
     run = tmp_path / "run"
-    if where == "mid_run_checkpoint":  # killed while training on batch 3: its checkpoint holds it
+    n_before = N_BEFORE
+    if where == "mid_run_checkpoint":  # killed while training on batch 2: its checkpoint holds it
         run.mkdir()
-        shutil.copy(tmp_path / "ref" / "checkpoints" / "ckpt_000003.pt", run / "checkpoint.pt")
-        n_before = 3
-    else:  # a session that stopped after 3 batches, then is continued
+        shutil.copy(ref.run_dir / "checkpoints" / f"ckpt_{n_before:06d}.pt", run / "checkpoint.pt")
+    else:  # a session that stopped after 2 batches, then is continued
         first = RecordingTrainer(make_config("toy", run_dir=str(run), **kw))
-        first.run(max_iterations=3)
-        n_before = 3
+        first.run(max_iterations=n_before)
         for a, b in zip(first.batches, ref.batches):
             assert (comparable(a) == comparable(b)).all()
     state = load_checkpoint(run / "checkpoint.pt")
@@ -52,7 +75,7 @@ def test_resumed_batches_equal_those_of_an_uninterrupted_run(tmp_path, workers, 
     resumed = RecordingTrainer(make_config("toy", run_dir=str(run), **kw), resume=run)
     resumed.run()
     assert resumed.resume_note.startswith("exact resume") and resumed.dropped_on_resume == 0
-    assert len(resumed.batches) == 6 - n_before
+    assert len(resumed.batches) == N_BATCHES - n_before
     for got, want in zip(resumed.batches, ref.batches[n_before:]):
         got, want = comparable(got), comparable(want)
         assert set(got.keys(True, True)) == set(want.keys(True, True))
@@ -77,6 +100,7 @@ def test_without_env_state_a_resume_starts_fresh_episodes(tmp_path):
     assert resumed.dropped_on_resume == carried
 
 
+@pytest.mark.slow  # starts 2 worker processes
 def test_a_changed_collector_layout_falls_back_to_fresh_episodes(tmp_path):
     first = PPOTrainer(make_config("toy", run_dir=str(tmp_path), workers=0, **KW))
     first.run(max_iterations=2)

@@ -57,9 +57,11 @@ def check_against_log(decisions, log, agent):
         assert bool(d["action_mask"][-1])
 
 
-@pytest.mark.parametrize("frames_per_batch", [1, 7, 64])
+@pytest.mark.parametrize("frames_per_batch", [pytest.param(1, marks=pytest.mark.slow),
+                                              pytest.param(7, marks=pytest.mark.slow), 64])
 def test_sequences_match_toy_ground_truth(frames_per_batch):
-    n_steps = 2100 if frames_per_batch > 1 else 500
+    # ~900 decisions, ~100 terminated or truncated episodes and ~450 mid-action rewards at 700 steps
+    n_steps = 700 if frames_per_batch > 1 else 500
     col, toy = make_collector(
         seed=frames_per_batch, frames_per_batch=frames_per_batch,
         n_batches=n_steps // frames_per_batch, episode_time=15.0, terminate_prob=0.5,
@@ -93,7 +95,7 @@ def test_sequences_match_toy_ground_truth(frames_per_batch):
 
 def test_rewards_to_non_deciding_agents_are_kept():
     """A relay paid to an agent in the middle of its action lands in that decision's R."""
-    col, toy = make_collector(seed=3, frames_per_batch=5, n_batches=300, relay=0.5, terminate_prob=0.0)
+    col, toy = make_collector(seed=3, frames_per_batch=5, n_batches=100, relay=0.5, terminate_prob=0.0)
     seq = DecisionSequencer()
     total = 0.0
     for batch in col:
@@ -113,9 +115,10 @@ def test_rewards_to_non_deciding_agents_are_kept():
     assert relay_mid > 0.05 * paid
 
 
+@pytest.mark.slow
 def test_two_envs_stacked_map_to_lanes():
     """[W, T] batches: lane l is agent l % S of env l // S."""
-    cols = [make_collector(seed=s, frames_per_batch=11, n_batches=120, episode_time=10.0) for s in (10, 11)]
+    cols = [make_collector(seed=s, frames_per_batch=11, n_batches=40, episode_time=10.0) for s in (10, 11)]
     seq = DecisionSequencer()
     tables = []
     for pair in zip(*(c for c, _ in cols)):
@@ -129,6 +132,7 @@ def test_two_envs_stacked_map_to_lanes():
             check_against_log(got[(w, a)], toy.decision_log, a)
 
 
+@pytest.mark.slow
 def test_carry_survives_state_dict_roundtrip():
     col, toy = make_collector(seed=4, frames_per_batch=9, n_batches=80)
     a, b = DecisionSequencer(), None

@@ -10,9 +10,8 @@ import pytest
 import torch
 
 from tipcue.env.observation import ObsLayout
-from tipcue.policies import make_policy
 from tipcue.rl import checkpoint as ckpt
-from tipcue.rl.bc import TeacherData, clone, collect_teacher_data, save_cloned
+from tipcue.rl.bc import TeacherData, clone, save_cloned
 from tipcue.rl.config import make_config
 from tipcue.rl.models import ActorCritic, SlotPolicyNet, make_policy_net
 from tipcue.rl.ppo import PPOTrainer
@@ -33,8 +32,9 @@ def _slot_permutation(layout: ObsLayout, perm: np.ndarray) -> np.ndarray:
 
 
 @pytest.fixture(scope="module")
-def data():
-    return collect_teacher_data(ENV, make_policy("greedy", N), n_episodes=6, seed=3, gamma=0.995)
+def data(greedy_teacher_data):
+    """6 greedy episodes (seeds 3-8), collected once for this file and tests/test_rl_bc.py."""
+    return greedy_teacher_data(ENV)
 
 
 @pytest.mark.parametrize("variant", ["paper", "plus"])
@@ -73,8 +73,9 @@ def test_bad_shapes_and_names_are_refused():
         make_config("toy", policy_arch="slots")
 
 
-def test_slots_clone_greedy_at_least_as_well_as_the_mlp(data):
-    _, mlp = clone(data, hidden=(64, 64), epochs=40, lr=3e-3, minibatch_size=256, seed=0)
+@pytest.mark.slow  # 40 epochs of the slot network
+def test_slots_clone_greedy_at_least_as_well_as_the_mlp(data, behaviour_clone):
+    _, mlp = behaviour_clone(data, hidden=(64, 64), epochs=40, lr=3e-3, minibatch_size=256, seed=0)
     _, slots = clone(data, hidden=(32, 32), epochs=40, lr=3e-3, minibatch_size=256, seed=0, policy_arch="slots")
     assert slots.heldout_contested_n > 20
     assert slots.heldout_contested_accuracy > slots.heldout_contested_chance + 0.3, slots

@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 import torch
 
 from tipcue.rl.config import PRESETS, make_config
@@ -20,10 +21,13 @@ from tipcue.rl.toy import ToyConfig, oracle_rate, random_rate
 ROOT = Path(__file__).resolve().parent.parent
 
 
+# threads=1 in these runs: the PPO updates of a 64 x 64 net gain nothing from a second torch thread,
+# and on a loaded 2-core machine its spinning made them ~3x slower (the same learning curve either way).
+@pytest.mark.slow
 def test_short_toy_training_beats_random(tmp_path):
     cfg = make_config(
         "toy", workers=0, total_frames=12_288, frames_per_batch=1024, run_dir=str(tmp_path),
-        progress=False, loggers="csv", checkpoint_every=0, seed=0,
+        progress=False, loggers="csv", checkpoint_every=0, seed=0, threads=1,
     )
     trainer = PPOTrainer(cfg)
     summary = trainer.run()
@@ -48,10 +52,11 @@ def test_short_toy_training_beats_random(tmp_path):
     assert png is not None and png.stat().st_size > 10_000
 
 
+@pytest.mark.slow  # starts 2 worker processes
 def test_multiprocess_collection_runs(tmp_path):
     cfg = make_config(
         "toy", workers=2, total_frames=1024, frames_per_batch=512, run_dir=str(tmp_path),
-        progress=False, loggers="csv", checkpoint_every=0,
+        progress=False, loggers="csv", checkpoint_every=0, threads=1,
     )
     trainer = PPOTrainer(cfg)
     summary = trainer.run()
@@ -62,6 +67,7 @@ def test_multiprocess_collection_runs(tmp_path):
     assert trainer.sequencer.carry.shape == (6,)
 
 
+@pytest.mark.slow  # two runs of train/ppo.py in subprocesses
 def test_cli_help_and_presets():
     out = subprocess.run(
         [sys.executable, str(ROOT / "train" / "ppo.py"), "--help"],
@@ -86,6 +92,7 @@ def test_cli_help_and_presets():
     assert PRESETS["ring12"]["n_satellites"] == 12
 
 
+@pytest.mark.slow  # starts Ray and two actors
 def test_ray_collection_on_a_local_ray(tmp_path):
     """TorchRL RayCollector on a local one-node Ray (ray comes with the test extra; the two-node
     cluster is tests/test_ray_cluster.py)."""
@@ -97,7 +104,7 @@ def test_ray_collection_on_a_local_ray(tmp_path):
         cfg = make_config(
             "toy", backend="ray", ray_collectors=2, ray_memory_gb=0.5, frames_per_batch=512,
             total_frames=1024, run_dir=str(tmp_path), progress=False, loggers="csv",
-            checkpoint_every=0,
+            checkpoint_every=0, threads=1,
         )
         trainer = PPOTrainer(cfg)
         summary = trainer.run()
@@ -109,8 +116,6 @@ def test_ray_collection_on_a_local_ray(tmp_path):
 
 def test_real_env_training_step_and_checkpoint_policy(tmp_path):
     """One PPO batch on the real env and its checkpoint as a tipcue policy."""
-    import pytest
-
     from tipcue.rl.checkpoint import policy_loader
 
     cfg = make_config(
