@@ -747,7 +747,7 @@ def test_accessors_and_momentum_bookkeeping():
     sim.advance(50)
     assert sim.t_s == 62.0 and sim.steps_since_reset == 50
     # RK4 truncation at the 1 s step bounds the drift (2.3e-6 here with the paper's 0.4 N m wheels;
-    # it falls 16-64x per halving of the step, see the README's physics-step table)
+    # it falls 16-64x per halving of the step, see docs/physics.md, "Control period and physics step")
     np.testing.assert_allclose(sim.angular_momentum_eci_N_m_s, h0, rtol=5e-6, atol=1e-10)
     mujoco.mj_forward(sim.model, sim.data)
     mujoco.mj_subtreeVel(sim.model, sim.data)

@@ -4,7 +4,8 @@
 8th-order Dormand-Prince method with 7th-order dense output) and evaluates it at the requested
 times. ``Ephemeris`` precomputes a whole episode on a uniform grid (position, velocity and
 acceleration every ``step_s`` seconds) and interpolates it at any time with a quintic Hermite
-polynomial, whose error at the default 30 s grid is below a millimetre (see tests and README).
+polynomial, whose error at the default 30 s grid is below a millimetre (see the tests and
+docs/performance.md, "Episode ephemeris").
 """
 
 from __future__ import annotations

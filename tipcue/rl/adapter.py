@@ -1,7 +1,7 @@
 """TorchRL ``EnvBase`` adapter of an asynchronous PettingZoo ``ParallelEnv`` (tipcue's contract).
 
-TorchRL's own ``PettingZooWrapper`` also plays tipcue's env (README, "Use it from your library"):
-it reports who decides in ``(group, "info", "needs_action")`` and leaves the masking to the user.
+TorchRL's own ``PettingZooWrapper`` also plays tipcue's env (docs/clients.md, "TorchRL's
+PettingZooWrapper"): it reports who decides in ``(group, "info", "needs_action")`` and leaves the masking to the user.
 This adapter is the one tipcue's trainer uses: one fixed slot per agent (``possible_agents``
 order), the deciding agents as ``mask``, float64 rewards and clocks, and, for every step, under
 the group key (``"agents"`` by default):
@@ -282,7 +282,7 @@ class VectorAsyncMultiAgentEnv(EnvBase):
     exactly as its own :class:`AsyncMultiAgentEnv` would; an env whose episode ended is reset alone
     (TorchRL's partial reset: the collector's ``"_reset"`` key). What it buys a collector: one policy
     forward and one pass through TorchRL's step machinery for ``E`` env steps (with tipcue's env, the
-    per-step cost outside the simulation; README, "Performance").
+    per-step cost outside the simulation; docs/performance.md).
 
     Seeds: ``set_seed(seed)`` seeds env 0 with ``seed`` and env ``e`` with the seed TorchRL's
     ``seed_generator`` chains from env ``e - 1``'s (as TorchRL's own ``ParallelEnv`` does), and returns
