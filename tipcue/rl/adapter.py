@@ -1,7 +1,8 @@
 """TorchRL ``EnvBase`` adapter of an asynchronous PettingZoo ``ParallelEnv`` (tipcue's contract).
 
 TorchRL's own ``PettingZooWrapper`` also plays tipcue's env (docs/clients.md, "TorchRL's
-PettingZooWrapper"): it reports who decides in ``(group, "info", "needs_action")`` and leaves the masking to the user.
+PettingZooWrapper"): it reports who decides in ``(group, "info", "needs_action")`` and leaves the
+masking to the user.
 This adapter is the one tipcue's trainer uses: one fixed slot per agent (``possible_agents``
 order), the deciding agents as ``mask``, float64 rewards and clocks, and, for every step, under
 the group key (``"agents"`` by default):
