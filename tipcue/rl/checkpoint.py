@@ -32,6 +32,8 @@ from typing import Any
 import numpy as np
 import torch
 
+from .process import inference_threads, policy_threads
+
 __all__ = [
     "FORMAT_VERSION",
     "LoadError",
@@ -190,8 +192,6 @@ class CheckpointPolicy:
     """
 
     def __init__(self, model, deterministic: bool = True, env_overrides: dict | None = None) -> None:
-        from .process import policy_threads
-
         self.model = model
         self.deterministic = deterministic
         self.env_overrides = dict(env_overrides or {})
@@ -199,8 +199,6 @@ class CheckpointPolicy:
         self.torch_threads = policy_threads()
 
     def act_batch(self, observation: np.ndarray, action_mask: np.ndarray) -> np.ndarray:
-        from .process import inference_threads
-
         obs = torch.as_tensor(np.asarray(observation, np.float32))
         mask = torch.as_tensor(np.asarray(action_mask)).bool()
         with inference_threads(self.torch_threads):
