@@ -9,7 +9,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.tipcue-installed
 SYSTEM_PACKAGES := libegl1 libopengl0 libgl1-mesa-dri libosmesa6
 
-.PHONY: setup system-packages demo test test-fast bench docs clean
+.PHONY: setup system-packages demo test test-fast bench docs clean clean-kernels
 
 system-packages:
 	@if command -v dpkg >/dev/null 2>&1; then \
@@ -54,5 +54,11 @@ bench: setup
 docs: setup
 	$(VENV)/bin/mkdocs build --strict -f docs/api/mkdocs.yml
 
-clean:
+# numba caches each compiled kernel beside its source, keyed on that file alone: after editing a
+# compiled module (tipcue/attitude/_kernels.py, say), a cached caller in another file
+# (tipcue/env/_instants.py) may still hold the old callee and crash. This empties the cache.
+clean-kernels:
+	find tipcue -name '*.nbi' -delete -o -name '*.nbc' -delete
+
+clean: clean-kernels
 	rm -rf $(VENV) build dist .pytest_cache

@@ -33,15 +33,15 @@ def _refused(capsys, parse, argv) -> str:
 
 @pytest.mark.parametrize("argv, flag, allowed", [
     (["demo", "--episode-orbits", "-1"], "--episode-orbits", "a number in [0, 100] orbits"),
-    (["demo", "--sats", "101"], "--sats", "an integer in 1-100"),
+    (["demo", "--sats", "10001"], "--sats", "an integer in 1-10000"),
     (["demo", "--rate", "0"], "--rate", "a number in (0, 100000] targets/h"),
     (["rollout", "--orbits", "0"], "--orbits", "a number in (0, 100] orbits"),
     (["rollout", "--orbits", "nan"], "--orbits", "a number in (0, 100] orbits"),
     (["rollout", "--seed", "-1"], "--seed", "an integer >= 0"),
-    (["rollout", "--sats", "2.5"], "--sats", "an integer in 1-100"),
+    (["rollout", "--sats", "2.5"], "--sats", "an integer in 1-10000"),
     (["render", "--width", "8"], "--width", "an integer in 16-4096"),
     (["render", "--fps", "1000"], "--fps", "a number in (0, 240]"),
-    (["bench", "--sats", "1", "0"], "--sats", "an integer in 1-100"),
+    (["bench", "--sats", "1", "0"], "--sats", "an integer in 1-10000"),
     (["bench", "--rates", "-5"], "--rates", "a number in (0, 100000] targets/h"),
 ])
 def test_tipcue_refuses_out_of_range_values(capsys, argv, flag, allowed):
@@ -53,11 +53,11 @@ def test_tipcue_refuses_out_of_range_values(capsys, argv, flag, allowed):
     ("ppo", ["--lr", "0"], "--lr", "a number > 0"),
     ("ppo", ["--gamma", "1.5"], "--gamma", "a number in (0, 1]"),
     ("ppo", ["--workers", "-1"], "--workers", "an integer >= 0"),
-    ("ppo", ["--n-satellites", "0"], "--n-satellites", "an integer in 1-100"),
+    ("ppo", ["--n-satellites", "0"], "--n-satellites", "an integer in 1-10000"),
     ("ppo", ["--episode-orbits", "200"], "--episode-orbits", "a number in (0, 100] orbits"),
     ("bc", ["--out", "x.pt", "--episodes", "0"], "--episodes", "an integer >= 1"),
-    ("bc", ["--out", "x.pt", "--n-satellites", "500"], "--n-satellites", "an integer in 1-100"),
-    ("evaluate", ["--policies", "greedy", "--sats", "200"], "--sats", "an integer in 1-100"),
+    ("bc", ["--out", "x.pt", "--n-satellites", "10001"], "--n-satellites", "an integer in 1-10000"),
+    ("evaluate", ["--policies", "greedy", "--sats", "20000"], "--sats", "an integer in 1-10000"),
     ("evaluate", ["--policies", "greedy", "--first-seed", "-3"], "--first-seed", "an integer >= 0"),
 ])
 def test_the_training_scripts_refuse_out_of_range_values(capsys, name, argv, flag, allowed):
@@ -70,10 +70,10 @@ def test_the_training_scripts_refuse_out_of_range_values(capsys, name, argv, fla
 def test_the_limits_are_envconfigs_at_both_ends():
     """The command line takes what EnvConfig takes and refuses what it refuses, at the boundaries."""
     parse = build_parser().parse_args
-    for sats in (1, 100):
-        EnvConfig(n_satellites=sats)
+    for sats in (1, 10000):
+        EnvConfig(n_satellites=sats, constellation="walker")
         assert parse(["rollout", "--sats", str(sats)]).sats == sats
-    for sats in (0, 101):
+    for sats in (0, 10001):
         with pytest.raises(ValueError, match="n_satellites"):
             EnvConfig(n_satellites=sats)
         with pytest.raises(SystemExit):
@@ -90,12 +90,12 @@ def test_the_library_refuses_what_the_command_line_refuses():
         run_demo(n_orbits=0.1, episode_orbits=-1, picture=None)
     with pytest.raises(ValueError, match=r"PPOConfig.lr must be in \(0.0, inf\), got 0"):
         make_config("toy", lr=0)
-    with pytest.raises(ValueError, match=r"PPOConfig.n_satellites must be an int in \[1, 100\], got 0"):
+    with pytest.raises(ValueError, match=r"PPOConfig.n_satellites must be an int in \[1, 10000\], got 0"):
         make_config("smoke", n_satellites=0)
 
 
 def test_help_states_the_limits(capsys):
-    for argv, expected in ((["demo", "--help"], ["number of satellites, 1-100", "[0, 100] orbits (default 2; 0 skips"]),
+    for argv, expected in ((["demo", "--help"], ["number of satellites, 1-10000", "[0, 100] orbits (default 2; 0 skips"]),
                            (["rollout", "--help"], ["episode seed, >= 0", "(0, 100000] targets/h"]),
                            (["render", "--help"], ["frame width [px], 16-4096", "(0, 240]"])):
         with pytest.raises(SystemExit):
@@ -104,5 +104,5 @@ def test_help_states_the_limits(capsys):
         for part in expected:
             assert part in text, (argv, part)
     ppo_help = " ".join(_script("ppo").build_parser().format_help().split())
-    assert "number of satellites (toy: number of agents); 1-100" in ppo_help
+    assert "number of satellites (toy: number of agents); 1-10000" in ppo_help
     assert "discount rate per simulated second; (0, 1]" in ppo_help

@@ -92,6 +92,38 @@ def test_walker_delta_geometry():
     np.testing.assert_allclose(wrapped(u[:, 0] - u[:, 1] - 60.0), 0.0, atol=1e-9)
 
 
+def test_walker_shells_are_each_shell_in_turn():
+    """Two shells written in Walker's notation: satellites 0-39 are the 550 km 53 deg shell, 40-59
+    the 1000 km polar one, each with its own planes and phasing (from the states)."""
+    c = orbit.walker_shells("53:40/4/1@550; 90:20/2/0@1000")
+    assert c.n_satellites == 60
+    r, v, h, inc, alt = _geometry(c)
+    np.testing.assert_allclose(inc[:40], 53.0, atol=1e-9)
+    np.testing.assert_allclose(inc[40:], 90.0, atol=1e-9)
+    np.testing.assert_allclose(alt[:40], 550.0, atol=1e-6)
+    np.testing.assert_allclose(alt[40:], 1000.0, atol=1e-6)
+    el = orbit.state_to_elements(r, v)
+    raan = np.degrees(el.raan_rad) % 360.0
+    np.testing.assert_allclose(np.unique(np.round(raan[:40], 6)), [0.0, 90.0, 180.0, 270.0], atol=1e-6)
+    np.testing.assert_allclose(np.unique(np.round(raan[40:], 6)), [0.0, 180.0], atol=1e-6)
+    with pytest.raises(ValueError, match="is not 'i:T/P/F@alt_km'"):
+        orbit.walker_shells("53:40/4@550")
+    with pytest.raises(ValueError, match="shell 2 .*planes must divide"):
+        orbit.walker_shells("53:40/4/1@550, 70:10/3/0@600")
+
+
+def test_envconfig_walker_shells_need_their_total():
+    import tipcue
+
+    env = tipcue.parallel_env(constellation="walker", n_satellites=60, walker_shells="53:40/4/1@550, 90:20/2/0@1000",
+                              episode_orbits=0.01)  # fmt: skip
+    assert env.sim.constellation.n_satellites == 60 and len(env.possible_agents) == 60
+    with pytest.raises(ValueError, match="hold 60 satellites; n_satellites must be that total, got 50"):
+        tipcue.EnvConfig(constellation="walker", n_satellites=50, walker_shells="53:40/4/1@550, 90:20/2/0@1000")
+    with pytest.raises(ValueError, match="walker_shells needs constellation='walker'"):
+        tipcue.EnvConfig(constellation="ring", n_satellites=40, walker_shells="53:40/4/1@550")
+
+
 @pytest.mark.parametrize(
     "factory, kwargs, match",
     [

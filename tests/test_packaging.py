@@ -62,7 +62,7 @@ def test_console_script_version_and_help():
     helptext = subprocess.run([TIPCUE, "--help"], capture_output=True, text=True, check=True).stdout
     assert "demo" in helptext
     bad = subprocess.run([TIPCUE, "demo", "--sats", "0"], capture_output=True, text=True)
-    assert bad.returncode == 2 and "an integer in 1-100" in bad.stderr
+    assert bad.returncode == 2 and "an integer in 1-10000" in bad.stderr
 
 
 @pytest.mark.slow  # the demo in a subprocess: a 4-orbit ground track, a picture and short episodes

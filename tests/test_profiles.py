@@ -54,15 +54,18 @@ def test_every_attitude_field_reaches_the_simulation():
     values = dict(control_period_s=0.5, physics_step_s=0.25, settle_tolerance_mrp=0.02, settle_rate_tolerance_rad_s=0.005,
                   wheel_max_torque_N_m=0.3, wheel_max_speed_rpm=5000.0, fsw_inertia_B_kg_m2=(80.0, 90.0, 100.0),
                   attitude_backend="numba", steering_K1=0.3, steering_K3=2.0, steering_omega_max_rad_s=0.05,
-                  servo_P=40.0, servo_Ki=4.0, servo_integral_limit=0.03, steering_feedforward=False)
+                  servo_P=40.0, servo_Ki=4.0, servo_integral_limit=0.03, steering_feedforward=False,
+                  shard_satellites=2, physics_threads=2)
     assert set(values) == set(ATTITUDE_FIELDS)
-    env = tipcue.parallel_env(n_satellites=1, episode_orbits=0.02, **values)
+    env = tipcue.parallel_env(n_satellites=3, episode_orbits=0.02, **values)
     c = env.sim.attitude.config
     assert (c.control_period_s, c.physics_step_s, c.settle_tolerance_mrp, c.settle_rate_tolerance_rad_s) == (0.5, 0.25, 0.02, 0.005)
     assert (c.wheel_max_torque_N_m, c.wheel_max_speed_rpm, c.fsw_inertia_B_kg_m2, c.backend) == (0.3, 5000.0, (80.0, 90.0, 100.0), "numba")
     g = c.gains
     assert (g.K1, g.K3, g.omega_max_rad_s, g.P, g.Ki, g.integral_limit, g.feedforward) == (0.3, 2.0, 0.05, 40.0, 4.0, 0.03, False)
-    assert env.sim.attitude.model.opt.timestep == 0.25
+    assert (c.shard_satellites, c.physics_threads) == (2, 2)
+    assert env.sim.attitude.shard_plan.first == (0, 2, 3) and env.sim.attitude.shard_plan.groups == (0, 1, 2)
+    assert [sh.model.opt.timestep for sh in env.sim.attitude.shards] == [0.25, 0.25]
     assert env.sim.control_period_s == 0.5
 
 

@@ -93,10 +93,17 @@ _jit = numba.njit(cache=True, nogil=True, fastmath=False, error_model="numpy")
 #: [rad], the ephemeris grid ``eph`` and its step ``eph_h`` [s], the pointing ``modes [S]``,
 #: ``target_ecef [S, 3]``, ``hold_sigma_RN [S, 3]``, the rate servo's integral ``z`` / ``z_new``
 #: ``[S, 3]``, the evaluation's results ``out [S, N_OUT]`` and the flight software's ``params``.
+#: The physics shards (:mod:`tipcue.attitude.shards`): shard ``j`` holds satellites
+#: ``shard_first[j] .. shard_first[j + 1] - 1`` in the MuJoCo model at address ``shard_m[j]`` and data
+#: ``shard_d[j]``, whose ``qpos`` / ``qvel`` / ``ctrl`` arrays lie at the addresses ``shard_qpos[j]``,
+#: ``shard_qvel[j]``, ``shard_ctrl[j]``; thread group ``g`` steps shards ``groups[g] .. groups[g + 1] - 1``.
+#: With one shard, ``qpos`` / ``qvel`` / ``ctrl`` are that shard's own arrays and ``m_addr`` / ``d_addr``
+#: its model and data; with several, they are the constellation's arrays, copied into each shard's data
+#: before its physics steps and back after.
 AttitudeLoop = collections.namedtuple(
     "AttitudeLoop",
     "fn_addr m_addr d_addr n_sub qpos qvel ctrl t0 tc theta0 eph eph_h modes target_ecef hold_sigma_RN z z_new out "
-    "params",
+    "params shard_m shard_d shard_first shard_qpos shard_qvel shard_ctrl groups",
 )
 
 
@@ -211,10 +218,16 @@ def evaluate(att, t, theta):
     """One evaluation of every satellite's flight software at time ``t`` (Earth rotation angle
     ``theta``), ``att`` the :data:`AttitudeLoop` record; returns ``STATUS_OK`` or ``s + 1`` if
     satellite ``s``'s state is non-finite or its body rate exceeds ``params[P_DIVERGE_RATE]``."""
+    return evaluate_range(att, t, theta, 0, att.modes.shape[0])
+
+
+@_jit
+def evaluate_range(att, t, theta, s_begin, s_end):
+    """:func:`evaluate` of satellites ``s_begin .. s_end - 1`` only (each satellite's evaluation reads
+    and writes its own rows: ranges can run on separate threads)."""
     qpos, qvel, ctrl, eph, eph_h = att.qpos, att.qvel, att.ctrl, att.eph, att.eph_h
     modes, target_ecef, hold_sigma_RN, z, z_new, out, params = (att.modes, att.target_ecef, att.hold_sigma_RN, att.z,
                                                                 att.z_new, att.out, att.params)  # fmt: skip
-    n_s = modes.shape[0]
     K1 = params[P_K1]
     K3 = params[P_K3]
     scale = math.pi / (2.0 * params[P_OMEGA_MAX])
@@ -236,7 +249,7 @@ def evaluate(att, t, theta):
     kg = 0
     c_theta = 1.0
     s_theta = 0.0
-    for s in range(n_s):
+    for s in range(s_begin, s_end):
         if modes[s] != MODE_HOLD:  # the instant's interpolation weights and Earth angle, once
             kg = hermite_weights(eph_h, eph.shape[1], t, hw)
             c_theta = math.cos(-theta)
@@ -257,7 +270,7 @@ def evaluate(att, t, theta):
     inertia[0] = params[P_IX]
     inertia[1] = params[P_IY]
     inertia[2] = params[P_IZ]
-    for s in range(n_s):
+    for s in range(s_begin, s_end):
         qw = qpos[7 * s]
         qx = qpos[7 * s + 1]
         qy = qpos[7 * s + 2]
@@ -490,6 +503,103 @@ def step_n(fn_addr, m_addr, d_addr, n):
     for _ in range(n):
         _call_mj_step(fn_addr, m_addr, d_addr)
 
+
+if numba.config.DISABLE_JIT:
+
+    def _f64_view(address, n):
+        """The ``n`` doubles at memory ``address`` (a MuJoCo data array) as an array view."""
+        return np.ctypeslib.as_array(ctypes.cast(int(address), ctypes.POINTER(ctypes.c_double)), (n,))
+
+else:
+
+    @intrinsic
+    def _f64_pointer(typingctx, address):
+        """``address`` (an integer) as a ``double*``."""
+        sig = types.CPointer(types.float64)(types.intp)
+
+        def codegen(context, builder, signature, args):
+            return builder.inttoptr(args[0], context.get_value_type(signature.return_type))
+
+        return sig, codegen
+
+    @_jit
+    def _f64_view(address, n):
+        """The ``n`` doubles at memory ``address`` (a MuJoCo data array) as an array view."""
+        return numba.carray(_f64_pointer(address), (n,))
+
+
+@_jit
+def _step_shard(att, j):
+    """Shard ``j``'s physics over one control period: its satellites' ``qpos`` / ``qvel`` / ``ctrl``
+    copied into its MuJoCo data, ``n_sub`` steps of ``mj_step``, ``qpos`` / ``qvel`` copied back."""
+    s0, s1 = att.shard_first[j], att.shard_first[j + 1]
+    qpos = _f64_view(att.shard_qpos[j], 7 * (s1 - s0))
+    qvel = _f64_view(att.shard_qvel[j], 6 * (s1 - s0))
+    ctrl = _f64_view(att.shard_ctrl[j], 3 * (s1 - s0))
+    for i in range(7 * (s1 - s0)):
+        qpos[i] = att.qpos[7 * s0 + i]
+    for i in range(6 * (s1 - s0)):
+        qvel[i] = att.qvel[6 * s0 + i]
+    for i in range(3 * (s1 - s0)):
+        ctrl[i] = att.ctrl[3 * s0 + i]
+    for _ in range(att.n_sub):
+        _call_mj_step(att.fn_addr, att.shard_m[j], att.shard_d[j])
+    for i in range(7 * (s1 - s0)):
+        att.qpos[7 * s0 + i] = qpos[i]
+    for i in range(6 * (s1 - s0)):
+        att.qvel[6 * s0 + i] = qvel[i]
+
+
+@_jit
+def _step_group(att, g, t, theta):
+    """Thread group ``g``'s part of a control step: for each of its shards, commit the rate servo's
+    integral, step the physics (:func:`_step_shard`) and evaluate the flight software at the next
+    instant ``t`` (Earth angle ``theta``); returns the first non-zero evaluation status, or 0."""
+    status = STATUS_OK
+    for j in range(att.groups[g], att.groups[g + 1]):
+        for s in range(att.shard_first[j], att.shard_first[j + 1]):
+            for i in range(3):
+                att.z[s, i] = att.z_new[s, i]
+        _step_shard(att, j)
+        st = evaluate_range(att, t, theta, att.shard_first[j], att.shard_first[j + 1])
+        if status == STATUS_OK:
+            status = st
+    return status
+
+
+@numba.njit(cache=True, nogil=True, fastmath=False, error_model="numpy", parallel=True)
+def _step_groups_in_parallel(att, t, theta, status):
+    """:func:`_step_group` of every thread group, the groups on numba's threads; ``status[g]``."""
+    for g in numba.prange(status.shape[0]):
+        status[g] = _step_group(att, g, t, theta)
+
+
+@_jit
+def step_and_evaluate(att, t, theta, status):
+    """One control step of the physics from the instant before ``t``, then the flight software at
+    ``t`` (Earth angle ``theta``); returns the evaluation status. One shard: the integral committed,
+    ``n_sub`` ``mj_step`` calls on its data, :func:`evaluate`. Several: :func:`_step_group` per thread
+    group (``status``: one slot per group), on threads when there are several groups. Every
+    satellite's arithmetic is the same either way."""
+    n_groups = att.groups.shape[0] - 1
+    if att.shard_first.shape[0] == 2:
+        z, z_new = att.z, att.z_new
+        for s in range(z.shape[0]):
+            for i in range(3):
+                z[s, i] = z_new[s, i]
+        for _ in range(att.n_sub):
+            _call_mj_step(att.fn_addr, att.m_addr, att.d_addr)
+        return evaluate(att, t, theta)
+    if n_groups == 1:
+        return _step_group(att, 0, t, theta)
+    _step_groups_in_parallel(att, t, theta, status)
+    first = STATUS_OK
+    for g in range(n_groups):  # the lowest diverged satellite: groups hold increasing satellites
+        if first == STATUS_OK:
+            first = status[g]
+    return first
+
+
 @_jit
 def advance_loop(att, k_start, n_steps, stop_from, stop_mode, rec):
     """Up to ``n_steps`` control steps from step ``k_start`` of the :data:`AttitudeLoop` record
@@ -498,15 +608,14 @@ def advance_loop(att, k_start, n_steps, stop_from, stop_mode, rec):
     Each step: evaluate at ``t_k = t0 + k tc``; record into ``rec`` (rows ``[n_steps + 1, S,
     N_REC]``, or none); stop if ``k == n_steps`` or the stop condition holds at ``t_k``
     (:func:`stop_met`: satellite s is watched from ``k >= stop_from[s]`` on); else commit the
-    integral and run ``n_sub`` physics steps with ``ctrl`` held.
+    integral and run ``n_sub`` physics steps with ``ctrl`` held (:func:`step_and_evaluate`, which
+    evaluates the next instant with the physics, shard by shard).
     """
-    fn_addr, m_addr, d_addr, n_sub = att.fn_addr, att.m_addr, att.d_addr, att.n_sub
-    z, z_new = att.z, att.z_new
+    group_status = np.zeros(att.groups.shape[0] - 1, dtype=np.int64)
+    t = att.t0 + k_start * att.tc
+    status = evaluate(att, t, att.theta0 + _OMEGA_E * t)
     steps = 0
     for k in range(n_steps + 1):
-        t = att.t0 + (k_start + k) * att.tc
-        theta = att.theta0 + _OMEGA_E * t
-        status = evaluate(att, t, theta)
         if status != 0:
             return steps, status
         if rec.shape[0] > 0:
@@ -515,11 +624,8 @@ def advance_loop(att, k_start, n_steps, stop_from, stop_mode, rec):
             break
         if stop_met(att.out, stop_from, stop_mode, k):
             break
-        for s in range(z.shape[0]):
-            for i in range(3):
-                z[s, i] = z_new[s, i]
-        for _ in range(n_sub):
-            _call_mj_step(fn_addr, m_addr, d_addr)
+        t = att.t0 + (k_start + k + 1) * att.tc
+        status = step_and_evaluate(att, t, att.theta0 + _OMEGA_E * t, group_status)
         steps += 1
     return steps, 0
 

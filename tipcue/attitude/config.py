@@ -8,10 +8,11 @@ import math
 
 import numpy as np
 
-from tipcue.checks import check_real
+from tipcue.checks import check_int, check_real
 
 from . import _kernels as K
 from .control import ControllerGains, rate_loop_gain
+from .shards import MAX_PHYSICS_THREADS
 
 RPM_TO_RAD_S = 2.0 * math.pi / 60.0
 
@@ -60,6 +61,14 @@ class AttitudeConfig:
     backend : str
         How the one (compiled) flight software is stepped (:data:`BACKENDS`): ``"auto"`` (default)
         or ``"numba"``, the same: the compiled loop calling MuJoCo's C ``mj_step``.
+    shard_satellites : int or None
+        The most satellites in one MuJoCo model, in [1, 10000] (:mod:`tipcue.attitude.shards`);
+        ``None``: :data:`~tipcue.attitude.shards.DEFAULT_SHARD_SATELLITES` (250). It changes the cost,
+        never the result: every layout steps each satellite bit for bit alike.
+    physics_threads : int or None
+        Threads that step the shards at once, in [1, 64]; ``None``: all of numba's threads
+        (``NUMBA_NUM_THREADS``, by default the cores) from
+        :data:`~tipcue.attitude.shards.PARALLEL_MIN_SATELLITES` (200) satellites on, else 1.
     """
 
     control_period_s: float = 1.0
@@ -71,6 +80,8 @@ class AttitudeConfig:
     wheel_max_speed_rpm: float = 6000.0
     fsw_inertia_B_kg_m2: tuple[float, float, float] | None = None
     backend: str = "auto"
+    shard_satellites: int | None = None
+    physics_threads: int | None = None
 
     def __post_init__(self):
         tc = check_real(self.control_period_s, "AttitudeConfig.control_period_s", 0.0, 10.0, low_open=True, unit="s")
@@ -97,6 +108,11 @@ class AttitudeConfig:
                 raise ValueError(f"AttitudeConfig.fsw_inertia_B_kg_m2 must be 3 values or None, got {values!r}")
             for v in values:
                 check_real(v, "AttitudeConfig.fsw_inertia_B_kg_m2 entries", 0.0, 1e6, low_open=True, unit="kg m^2")
+        if self.shard_satellites is not None:
+            check_int(self.shard_satellites, "AttitudeConfig.shard_satellites (satellites per MuJoCo model; None: 250)",
+                      1, 10000)
+        if self.physics_threads is not None:
+            check_int(self.physics_threads, "AttitudeConfig.physics_threads (None: automatic)", 1, MAX_PHYSICS_THREADS)
         if self.backend not in BACKENDS:
             raise ValueError(
                 f"AttitudeConfig.backend must be one of {BACKENDS}, got {self.backend!r}"

@@ -40,6 +40,8 @@ ATTITUDE_FIELDS: dict[str, tuple[str, str]] = {
     "wheel_max_speed_rpm": ("config", "wheel_max_speed_rpm"),
     "fsw_inertia_B_kg_m2": ("config", "fsw_inertia_B_kg_m2"),
     "attitude_backend": ("config", "backend"),
+    "shard_satellites": ("config", "shard_satellites"),
+    "physics_threads": ("config", "physics_threads"),
     "steering_K1": ("gains", "K1"),
     "steering_K3": ("gains", "K3"),
     "steering_omega_max_rad_s": ("gains", "omega_max_rad_s"),
@@ -128,6 +130,8 @@ class AttitudeSettings:
     steering_feedforward: bool | None = None  # (True)
     fsw_inertia_B_kg_m2: tuple[float, float, float] | None = None  # (None: the bus's hub inertia)
     attitude_backend: str | None = None  # ("auto")
+    shard_satellites: int | None = None  # satellites per MuJoCo model (250); the cost, never the result
+    physics_threads: int | None = None  # threads stepping the shards (all from 200 satellites on, else 1)
 
     def __post_init__(self):
         if self.profile not in ATTITUDE_PROFILES:

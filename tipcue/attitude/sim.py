@@ -26,7 +26,7 @@ does no per-step numpy work.
 Layout
 ------
 ``AttitudeSim`` is built from four parts that share its state, each in its own module:
-:class:`~tipcue.attitude.binding.MujocoBinding` (the MuJoCo model and data, pickling, visual
+:class:`~tipcue.attitude.binding.MujocoBinding` (the MuJoCo models and data of the shards, pickling, visual
 copies), :class:`~tipcue.attitude.stepping.SteppingLoop` (the clock, ``advance``, the compiled
 loop's ``AttitudeLoop`` record and its caller's protocol, the ephemeris horizon, divergence),
 :class:`~tipcue.attitude.pointing_commands.PointingCommands` (nadir, target and hold references)
@@ -39,19 +39,22 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from tipcue.checks import check_real
+from tipcue.checks import check_int, check_real
 from tipcue.orbit import DEFAULT_EPOCH_UTC, Ephemeris, earth_rotation_angle_rad
 
 from ._arguments import finite_array
-from .binding import MujocoBinding, simulation_model
+from .binding import MujocoBinding
 from .config import RPM_TO_RAD_S, AttitudeConfig, FlightSoftwareParameters
 from .model import SatelliteParameters, satellite_parameters
 from .mrp import mrp_to_quat, quat_to_mrp
 from .pointing import PointingMode
 from .pointing_commands import PointingCommands
 from .readout import AttitudeReadout
+from .shards import ShardPlan, plan_shards
 from .stepping import DIVERGED_BODY_RATE_RAD_S, SteppingLoop
 
+#: The most satellites one simulation holds.
+MAX_SATELLITES = 10_000
 #: Largest initial body rate component accepted by ``reset`` [rad/s] (57 deg/s).
 MAX_INITIAL_BODY_RATE_RAD_S = 1.0
 
@@ -80,7 +83,8 @@ class AttitudeSim(MujocoBinding, SteppingLoop, PointingCommands, AttitudeReadout
     Parameters
     ----------
     n_satellites : int
-        S >= 1.
+        S in [1, 10000], stepped in shards of MuJoCo models (:mod:`tipcue.attitude.shards`;
+        ``config.shard_satellites``, ``config.physics_threads``).
     config : AttitudeConfig
         Flight software and integration settings.
     ephemeris : tipcue.orbit.Ephemeris, optional
@@ -104,12 +108,12 @@ class AttitudeSim(MujocoBinding, SteppingLoop, PointingCommands, AttitudeReadout
         if not isinstance(self.config, AttitudeConfig):
             raise ValueError(f"config must be an AttitudeConfig, got {type(self.config).__name__}")
         cfg = self.config
-        self.model = simulation_model(cfg, n_satellites, xml_path)
-        self._xml_path = xml_path
-        self.data = mujoco.MjData(self.model)
-        self.n_satellites = int(n_satellites)
+        self.n_satellites = check_int(n_satellites, "n_satellites", 1, MAX_SATELLITES)
         n = self.n_satellites
-        self.satellite: SatelliteParameters = satellite_parameters(self.model)
+        self._xml_path = xml_path
+        self.shard_plan: ShardPlan = plan_shards(n, cfg.shard_satellites, cfg.physics_threads)
+        self._build_shards()
+        self.satellite: SatelliteParameters = satellite_parameters(self._shards[0].model)
         inertia = cfg.fsw_inertia_B_kg_m2 if cfg.fsw_inertia_B_kg_m2 is not None else self.satellite.hub_inertia_B_kg_m2
         self.fsw_inertia_B_kg_m2 = np.asarray(inertia, dtype=float)
         cfg.check_stability(self.fsw_inertia_B_kg_m2)
@@ -200,14 +204,16 @@ class AttitudeSim(MujocoBinding, SteppingLoop, PointingCommands, AttitudeReadout
             )
         t_max = self.ephemeris.duration_s if self.ephemeris is not None else 1e12
         t0 = check_real(t_s, "t_s", 0.0, t_max, unit="s")
-        mujoco.mj_resetData(self.model, self.data)
+        for sh in self._shards:
+            mujoco.mj_resetData(sh.model, sh.data)
+        self._ctrl[:] = 0.0
         qpos = self._qpos.reshape(n, 7)
         qvel = self._qvel.reshape(n, 6)
         qpos[:, :4] = mrp_to_quat(sigma)
         qpos[:, 4:] = 0.0
         qvel[:, :3] = omega
         qvel[:, 3:] = wheels
-        self.data.time = t0
+        self._set_mujoco_time(t0)
         self._t0 = t0
         self._loop_state = None
         self._k = 0

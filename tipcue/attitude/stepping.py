@@ -179,7 +179,7 @@ class SteppingLoop:
             self._mj_step_address, self._m_address, self._d_address, self.config.physics_steps_per_control,
             self._qpos, self._qvel, self._ctrl, self._t0, self.config.control_period_s, self.theta0_rad,
             self._eph, self._eph_step_s, self._modes, self._target_ecef, self._hold_sigma, self._z, self._z_new,
-            self._out, self._params,
+            self._out, self._params, *self._shard_arrays,
         )  # fmt: skip
         return state
 
@@ -195,7 +195,7 @@ class SteppingLoop:
         """``steps`` control steps ran (the kernel's ``(steps, status)``): the clock moves on; a non-zero
         status (satellite ``status - 1`` diverged) raises :class:`AttitudeDivergenceError`."""
         self._k += steps
-        self.data.time = self.t_s
+        self._set_mujoco_time(self.t_s)
         self._fresh = status == 0
         if status != 0:
             s = int(status) - 1

@@ -23,7 +23,7 @@ RENDER_MODES = (None, "human", "rgb_array", "rgb_array_list")
 DEFAULT_INCLINATION_DEG = {"ring": 90.0, "string": 60.0, "walker": 53.0}
 #: The ranges of the numeric fields the command lines take (tipcue.argtypes states them in --help).
 FIELD_LIMITS = {
-    "n_satellites": Limits(1, 100, integer=True),
+    "n_satellites": Limits(1, 10000, integer=True),
     "target_rate_per_hour": Limits(0.0, 1e5, low_open=True, unit="targets/h"),
     "episode_orbits": Limits(0.0, 100.0, low_open=True, unit="orbits"),
     "n_obs_targets": Limits(1, 1024, integer=True),
@@ -92,6 +92,10 @@ class EnvConfig:
     string_spacing_deg: float = 10.0
     walker_planes: int = 1
     walker_phasing: int = 0
+    # Several Walker shells, "i:T/P/F@alt_km" joined by "," (e.g. "53:1000/25/1@550, 70:500/10/1@570"):
+    # with constellation="walker", they replace walker_planes / walker_phasing / alt_km / inclination_deg,
+    # and n_satellites must be their total. Episode orbits are the first shell's.
+    walker_shells: str | None = None
     # Targets.
     target_rate_per_hour: float | None = None
     target_rate_range_per_hour: tuple[float, float] = (100.0, 1000.0)
@@ -170,6 +174,17 @@ class EnvConfig:
         _real(self.string_spacing_deg, "string_spacing_deg", 0.0, 360.0, low_open=True, unit="deg")
         _int(self.walker_planes, "walker_planes", 1)
         _int(self.walker_phasing, "walker_phasing", 0)
+        if self.walker_shells is not None:
+            if self.constellation != "walker":
+                raise ValueError(f"EnvConfig.walker_shells needs constellation='walker', got {self.constellation!r}")
+            try:
+                shells = _constellations.parse_walker_shells(self.walker_shells)
+            except ValueError as exc:
+                raise ValueError(f"EnvConfig.walker_shells: {exc}") from None
+            total = sum(shell[1] for shell in shells)
+            if total != self.n_satellites:
+                raise ValueError(f"EnvConfig.walker_shells {self.walker_shells!r} hold {total} satellites; "
+                                 f"n_satellites must be that total, got {self.n_satellites}")  # fmt: skip
         lo_hi = self.target_rate_range_per_hour
         if not (isinstance(lo_hi, tuple) and len(lo_hi) == 2):
             raise ValueError(f"EnvConfig.target_rate_range_per_hour must be a (low, high) tuple, got {lo_hi!r}")
@@ -289,6 +304,8 @@ class EnvConfig:
                 return _constellations.string(
                     self.n_satellites, spacing_deg=self.string_spacing_deg, alt_km=self.alt_km, inclination_deg=inc
                 )
+            if self.walker_shells is not None:
+                return _constellations.walker_shells(self.walker_shells)
             return _constellations.walker(self.n_satellites, self.walker_planes, self.walker_phasing, inc, self.alt_km)
         except ValueError as exc:
             raise ValueError(f"EnvConfig ({self.constellation}): {exc}") from None

@@ -4,7 +4,7 @@ Knows nothing of MuJoCo, targets or RL; every layer above may use it.
 """
 
 from .constants import J2_EARTH, MU_EARTH_M3_S2, OMEGA_EARTH_RAD_S, R_EARTH_M
-from .constellations import Constellation, ring, string, walker
+from .constellations import Constellation, parse_walker_shells, ring, string, walker, walker_shells
 from .elements import Elements, elements_to_state, state_to_elements
 from .epoch import DEFAULT_EPOCH_UTC, check_epoch, earth_rotation_angle_at, earth_rotation_angle_rad, random_epoch_utc
 from .frames import (
@@ -33,6 +33,8 @@ __all__ = [
     "ring",
     "string",
     "walker",
+    "walker_shells",
+    "parse_walker_shells",
     "Elements",
     "elements_to_state",
     "state_to_elements",

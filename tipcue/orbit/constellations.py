@@ -149,3 +149,44 @@ def walker(
     raan = raan0 + p * (360.0 / n_planes)
     arg_lat = -j * (360.0 / per_plane) + p * phasing * (360.0 / n)
     return _build(f"walker-{inc:g}:{n}/{n_planes}/{int(phasing)}", n, alt, inc, raan, arg_lat)
+
+
+def parse_walker_shells(spec: str) -> tuple[tuple[float, int, int, int, float], ...]:
+    """Walker shells written ``"i:T/P/F@alt_km"``, several joined by ``,`` or ``;`` (e.g.
+    ``"53:1000/25/1@550, 70:500/10/1@570"``): a tuple of ``(inclination_deg, T, P, F, alt_km)``."""
+    if not isinstance(spec, str) or not spec.strip():
+        raise ValueError(f"walker shells must be a string 'i:T/P/F@alt_km[, ...]' (e.g. '53:1000/25/1@550'), got {spec!r}")
+    shells = []
+    for part in spec.replace(";", ",").split(","):
+        text = part.strip()
+        try:
+            inc, rest = text.split(":")
+            tpf, alt = rest.split("@")
+            t, p, f = tpf.split("/")
+            shells.append((float(inc), int(t), int(p), int(f), float(alt)))
+        except ValueError:
+            raise ValueError(
+                f"walker shell {text!r} is not 'i:T/P/F@alt_km' (inclination deg : satellites / planes / phasing "
+                "@ altitude km, e.g. '53:1000/25/1@550')"
+            ) from None
+    return tuple(shells)
+
+
+def walker_shells(spec: str, raan0_deg: float = 0.0) -> Constellation:
+    """Several Walker-delta shells as one constellation (:func:`parse_walker_shells`; each shell as
+    :func:`walker`), satellites numbered shell by shell in the order written."""
+    parts = []
+    for k, (inc, t, p, f, alt) in enumerate(parse_walker_shells(spec)):
+        try:
+            parts.append(walker(t, p, f, inc, alt, raan0_deg))
+        except ValueError as exc:
+            raise ValueError(f"walker shell {k + 1} ({inc:g}:{t}/{p}/{f}@{alt:g}): {exc}") from None
+    if len(parts) == 1:
+        return parts[0]
+    return Constellation(
+        name="+".join(c.name for c in parts),
+        a_m=np.concatenate([c.a_m for c in parts]),
+        i_rad=np.concatenate([c.i_rad for c in parts]),
+        raan_rad=np.concatenate([c.raan_rad for c in parts]),
+        arg_lat_rad=np.concatenate([c.arg_lat_rad for c in parts]),
+    )

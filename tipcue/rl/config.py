@@ -150,7 +150,7 @@ FIELD_LIMITS: dict[str, Limits] = {
     "collect_threads": _INT_1,
     "checkpoint_every": _INT_0,
     "eval_episodes": _INT_0,
-    "max_agents": Limits(1, 100, integer=True),
+    "max_agents": Limits(1, 10000, integer=True),
     "value_warmup_updates": _INT_0,
 }
 #: The fields that are the tipcue env's own (EnvConfig checks them: tipcue.env.config.FIELD_LIMITS).

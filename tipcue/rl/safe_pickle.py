@@ -29,6 +29,7 @@ _TIPCUE_CLASSES = {
     "tipcue.attitude.control": ("ControllerGains",),
     "tipcue.attitude.model": ("SatelliteParameters",),
     "tipcue.attitude.profiles": ("AttitudeSettings",),
+    "tipcue.attitude.shards": ("ShardPlan",),
     "tipcue.attitude.sim": ("AttitudeSim",),
     # (the *Rows records: the engine's named records of the objects' own arrays, tipcue.env._instants)
     "tipcue.env._instants": ("EpisodeRows", "EnvRows"),
