@@ -157,3 +157,29 @@ def test_scan_bad_inputs(kwargs, match):
                 r_sat_ecef_m=np.tile([R + 800e3, 0.0, 0.0], (3, 1)), t_s=np.arange(3.0)) | kwargs
     with pytest.raises(ValueError, match=match):
         mission.scanned_targets(**args)
+
+
+def test_the_cap_ranges_hold_every_target_within_the_cap():
+    """:class:`ZIndex`'s bands and longitudes: for caps all over the sphere (on the date line, at the
+    poles, wide and narrow), every target within the cap's chord lies in the ranges found, against a
+    brute force over all targets; and the ranges hold few targets more than the cap does."""
+    from tipcue.mission.scanning import ZIndex, _cap_ranges
+
+    rng = np.random.default_rng(8)
+    u = mission.uniform_unit_vectors(rng, 50000)
+    index = ZIndex(u, np.zeros(u.shape[0]))
+    centres = np.vstack([mission.uniform_unit_vectors(rng, 300), [[-1.0, 1e-9, 0.0], [-1.0, -1e-9, 0.3],
+                                                                  [0.0, 0.0, 1.0], [1e-3, 0.0, -1.0]]])
+    centres /= np.linalg.norm(centres, axis=1, keepdims=True)
+    held = inside = 0
+    for c in centres:
+        for cap in (0.01, 0.08, 0.3):
+            ranges = _cap_ranges(c, cap, index.lon, index.band_start)
+            members = np.zeros(u.shape[0], dtype=bool)
+            for lo, hi in ranges:
+                members[index.order[lo:hi]] = True
+            within = np.linalg.norm(u - c, axis=1) <= cap
+            assert members[within].all()
+            held += members.sum()
+            inside += within.sum()
+    assert inside > 10000 and held < 3 * inside
