@@ -5,9 +5,11 @@ One JSON line per case (S = 6, 36, 100, 300, 1000, 3000, 10000 by default; Walke
 its peak RSS is its own: construction and reset seconds, the episode's env time (reset plus steps,
 the policy's own time excluded; after a small warm-up episode that loads the compiled kernels) and
 its wall time, the single-core MuJoCo floor for the same
-satellites and simulated time (``mujoco.mj_step`` alone, RK4 at 1 s, no controller, measured in the
-same process), their ratio, decisions per second and peak RSS. A case the env cannot build (today:
-S above ``EnvConfig``'s satellite limit) is a line with its ``error``, not a crash.
+satellites and simulated time (``mujoco.mj_step`` alone on one core, RK4 at 1 s, no controller, measured
+in the same process on one model; above 1,000 satellites that of 1,000 scaled by S / 1,000), their
+ratio, decisions per second, peak RSS, the shards and physics threads, targets and access windows.
+A case the env cannot build (S above ``EnvConfig``'s satellite limit) is a line with its ``error``,
+not a crash.
 
     python bench/scale.py [--sats 6 36 100 ...] [--orbits 1] [--rate-per-sat 10] [--out FILE]
 """
@@ -30,7 +32,16 @@ def walker_layout(n_sat: int) -> tuple[int, int]:
     return planes, 1 if planes > 1 else 0
 
 
+#: The largest single MuJoCo model the floor is measured on; above, the floor is that model's times
+#: S / FLOOR_MODEL_SATELLITES (mj_step's cost per satellite is flat from 50 to 2,000 satellites per
+#: model, and one model of 10,000 cannot be allocated).
+FLOOR_MODEL_SATELLITES = 1000
+
+
 def floor_s(n_sat: int, n_steps: int) -> float:
+    """The single-core MuJoCo floor of ``n_sat`` satellites over ``n_steps`` steps [s]."""
+    if n_sat > FLOOR_MODEL_SATELLITES:
+        return floor_s(FLOOR_MODEL_SATELLITES, n_steps) * n_sat / FLOOR_MODEL_SATELLITES
     import mujoco
     import numpy as np
 
@@ -70,7 +81,13 @@ def one_case(n_sat: int, orbits: float, rate_per_sat: float, seed: int) -> dict:
     m = run_episode(env, policy, seed=seed)
     floor = floor_s(n_sat, env.sim.k_final)
     env_s = m["wall_s"] - policy.wall_s  # reset and steps; the policy's own time excluded
+    plan = env.sim.attitude.shard_plan
     return row | {
+        "shards": plan.n_shards,
+        "physics_threads": plan.threads,
+        "floor_extrapolated": n_sat > FLOOR_MODEL_SATELLITES,
+        "targets": int(m["n_targets"]),
+        "windows": int(env.sim.windows.n_windows),
         "construct_s": round(construct_s, 3),
         "reset_s": round(m["reset_wall_s"], 3),
         "episode_wall_s": round(m["wall_s"], 3),

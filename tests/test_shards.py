@@ -98,6 +98,7 @@ def _episode(n: int, orbits: float, **attitude):
     return env, metrics
 
 
+@pytest.mark.slow  # two 400-satellite episodes
 def test_a_large_sharded_episode_is_the_unsharded_episode():
     """400 satellites for 0.05 orbit: sharded on two threads (the default there) against one model on
     one thread: the same event log, rewards and final physical state."""
@@ -122,3 +123,47 @@ def test_shard_settings_are_checked():
         AttitudeConfig(physics_threads=0)
     with pytest.raises(ValueError, match="n_satellites"):
         AttitudeSim(10_001)
+
+
+@pytest.mark.slow  # a 250-satellite episode to its first news
+def test_the_broadcast_by_receiver_is_the_serial_delivery():
+    """From 200 satellites a broadcast delivers and updates the upcoming lists receiver by receiver on
+    numba's threads (``_instants._deliver_by_receiver``): on the pending news of a 250-satellite
+    episode, the same sets, learned times and lists as the serial delivery (``comm._deliver``, then
+    ``upcoming._apply_news``) on a copy."""
+    import copy
+
+    from tipcue.env import _instants
+    from tipcue.mission.comm import _deliver
+    from tipcue.mission.upcoming import _apply_news
+
+    env = tipcue.parallel_env(constellation="walker", n_satellites=250, walker_planes=10, walker_phasing=1,
+                              alt_km=550.0, inclination_deg=53.0, target_rate_per_hour=5000.0, episode_orbits=0.2,
+                              comm_period_s=300.0, log_knowledge=True)  # fmt: skip
+    policy = make_policy("greedy", seed=3)
+    obs, infos = env.reset(seed=5)
+    sim = env.sim
+    while sim.knowledge.n_pending("known") < 50 or sim.knowledge.n_pending("imaged") < 1:
+        deciding = [a for a in env.agents if infos[a]["needs_action"]]
+        acts = policy(np.stack([obs[a]["observation"] for a in deciding]),
+                      {"action_mask": np.stack([obs[a]["action_mask"] for a in deciding])})  # fmt: skip
+        obs, _, _, _, infos = env.step(dict(zip(deciding, acts.tolist())))
+    t = sim.t_s
+    links = sim._link_plan[0]
+    serial = copy.deepcopy(sim)
+    kn, nk, ni = sim.knowledge, sim.knowledge.n_pending("known"), sim.knowledge.n_pending("imaged")
+    sim.upcoming.reserve(nk)
+    _instants._deliver_by_receiver(links, kn.kernel_rows(), ni, nk, sim.upcoming.kernel_rows(), t)
+    skn, sup = serial.knowledge, serial.upcoming
+    sup.reserve(nk)
+    rows = skn.kernel_rows()
+    learning = (rows.learned_s, t)
+    img = _deliver(links, rows.known, rows.imaged, rows.imaged_sender[:ni], rows.imaged_target[:ni], True, learning)
+    kno = _deliver(links, rows.known, rows.imaged, rows.known_sender[:nk], rows.known_target[:nk], False, learning)
+    assert _apply_news(sup.kernel_rows(), *img, *kno, t) == 0
+    assert kno[1].size > 250  # news reached many receivers
+    np.testing.assert_array_equal(kn.known, skn.known)
+    np.testing.assert_array_equal(kn.imaged, skn.imaged)
+    np.testing.assert_array_equal(kn.learned_s, skn.learned_s)
+    for name in ("_rows", "_n", "_row_of", "_next_close_s"):
+        np.testing.assert_array_equal(getattr(sim.upcoming, name), getattr(sup, name), err_msg=name)

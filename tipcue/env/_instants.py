@@ -48,10 +48,11 @@ import numpy as np
 
 from ..attitude._kernels import MODE_NADIR, MODE_TARGET, N_REC, NEVER_STEP, O_ERR_NORM, O_SETTLED, R_ERR_NORM
 from ..attitude._kernels import AttitudeLoop, advance_loop, body_frames
+from ..attitude.shards import PARALLEL_MIN_SATELLITES
 from ..mission.comm import N_BROADCASTS, N_IMAGED_NEWS, N_IN_FLIGHT, N_KNOWN_NEWS, KnowledgeRows, _deliver
-from ..mission.comm import _deliver_arriving
+from ..mission.comm import _deliver_arriving, _hear
 from ..mission.ledger import LedgerRows, record_images
-from ..mission.upcoming import UpcomingRows, _apply_news, first_rows_into, remove_held
+from ..mission.upcoming import UpcomingRows, _add, _apply_news, _remove, first_rows_into, remove_held
 from ..orbit._compiled import hermite_state, hermite_weights, states_at_times
 from ..orbit.constants import OMEGA_EARTH_RAD_S
 from .actions import (
@@ -229,6 +230,10 @@ def _broadcast(t, k, state):
     kn.counts[N_BROADCASTS] += 1
     if delayed:
         _deliver_in_flight(t, k // ep.k_comm - 1, state)
+    elif (n_imaged > 0 or n_known > 0) and n_sat >= PARALLEL_MIN_SATELLITES:
+        _deliver_by_receiver(links_at(ep.link_plan, k, ep.k_comm), kn, n_imaged, n_known, state.upcoming, t)
+        kn.counts[N_IMAGED_NEWS] = 0
+        kn.counts[N_KNOWN_NEWS] = 0
     elif n_imaged > 0 or n_known > 0:
         links = links_at(ep.link_plan, k, ep.k_comm)
         learning = (kn.learned_s, t)
@@ -244,6 +249,30 @@ def _broadcast(t, k, state):
             _log_failure(log, t, s, acts.target[s], _ALREADY_IMAGED_CODE)
             _end_action(acts, state.env.deciding, s)
     return True
+
+
+@numba.njit(cache=True, nogil=True, parallel=True)
+def _deliver_by_receiver(links, kn, n_imaged, n_known, up, t):
+    """The delivery and the upcoming lists' update of a broadcast (:func:`_deliver`, then
+    :func:`_apply_news`, room reserved) one receiver at a time, the receivers on numba's threads:
+    each receiver's sets, learned times and list are its own, and it hears the images, then the
+    known targets, in the senders' order, as there. Used from :data:`PARALLEL_MIN_SATELLITES` on,
+    where a broadcast's S x news reads of the dense sets cost tens of ms."""
+    learning = (kn.learned_s, t)
+    for r in numba.prange(links.shape[0]):
+        heard = np.empty(max(n_imaged, n_known), dtype=np.intp)
+        m = 0
+        for e in range(n_imaged):
+            if links[kn.imaged_sender[e], r]:
+                m = _hear(kn.known, kn.imaged, learning, r, kn.imaged_target[e], True, heard, m)
+        if m:
+            _remove(up, r, np.sort(heard[:m]))
+        m = 0
+        for e in range(n_known):
+            if links[kn.known_sender[e], r]:
+                m = _hear(kn.known, kn.imaged, learning, r, kn.known_target[e], False, heard, m)
+        if m:
+            _add(up, r, np.sort(heard[:m]), t)
 
 
 @numba.njit(cache=True, nogil=True)
