@@ -224,7 +224,7 @@ def _broadcast(t, k, state):
     for r in range(n_sat):
         most = max(most, up.n[r])
     news_bound = n_known + (n_flight if delayed else 0)  # known entries that may reach one list
-    if (most + news_bound > up.rows.shape[1] or log.counts[N_FAILURES] + n_sat > log.failure_f.shape[0]
+    if (min(most + news_bound, up.most_rows) > up.rows.shape[1] or log.counts[N_FAILURES] + n_sat > log.failure_f.shape[0]
             or (delayed and n_flight + n_imaged + n_known > kn.flight_sender.size)):  # fmt: skip
         return False
     kn.counts[N_BROADCASTS] += 1

@@ -29,7 +29,7 @@ _INITIAL_CAPACITY = 64
 #: time ``next_close_s [S]``, and the windows' lookup (:class:`AccessWindows`' arrays and ``n_targets``).
 UpcomingRows = collections.namedtuple(
     "UpcomingRows",
-    "rows n row_of next_close_s window_target window_t_close_s pair_key pair_close_s pair_order n_targets",
+    "rows n row_of next_close_s window_target window_t_close_s pair_key pair_close_s pair_order n_targets most_rows",
 )
 
 
@@ -43,18 +43,26 @@ class UpcomingTargets:
         self._next_close_s = np.full(n_sat, np.inf)
         # row_of[s, j]: the row of target j in satellite s's list (-1: not in it).
         self._row_of = np.full((n_sat, windows.n_targets), -1, dtype=np.int32)
+        # The longest a list can be: one row per target, each with a window of the satellite, so at
+        # most the satellite's windows (the room of a broadcast's worst case, news to one list).
+        self.most_rows = int(np.diff(windows.sat_offsets).max(initial=0))
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        if "most_rows" not in state:  # pickled before the bound existed
+            self.most_rows = int(np.diff(self.windows.sat_offsets).max(initial=0))
 
     def _grow(self, need: int) -> None:
         """Room for ``need`` rows in every list (a kernel that found too little room changed nothing)."""
         cap = self._rows.shape[1]
-        grown = np.zeros((self._rows.shape[0], max(2 * cap, need)), dtype=np.intp)
+        grown = np.zeros((self._rows.shape[0], max(min(2 * cap, self.most_rows), need)), dtype=np.intp)
         grown[:, :cap] = self._rows
         self._rows = grown
         self._kernel_rows = None
 
     def reserve(self, k: int) -> None:
         """Room for ``k`` more rows in every list (before a compiled call that may add as many)."""
-        need = int(self._n.max(initial=0)) + int(k)
+        need = min(int(self._n.max(initial=0)) + int(k), self.most_rows)
         if need > self._rows.shape[1]:
             self._grow(need)
 
@@ -67,7 +75,7 @@ class UpcomingTargets:
             w = self.windows
             rows = self._kernel_rows = UpcomingRows(self._rows, self._n, self._row_of, self._next_close_s, w.target,
                                                     w.t_close_s, w.pair_key, w.pair_close_s, w.pair_order,
-                                                    w.n_targets)  # fmt: skip
+                                                    w.n_targets, self.most_rows)  # fmt: skip
         return rows
 
     def add(self, sat: int, targets: np.ndarray, t_s: float) -> None:
@@ -143,9 +151,10 @@ def _merge_in(rows, s, m, new):
 @numba.njit(cache=True, nogil=True)
 def _add(up, s, targets, t_s):
     """Returns 0, or (changing nothing) the capacity the list needs first."""
-    rows, n, row_of, next_close, win_target, win_close, pair_key, pair_close, pair_order, n_targets = up
-    if n[s] + targets.size > rows.shape[1]:
-        return n[s] + targets.size
+    rows, n, row_of, next_close, win_target, win_close, pair_key, pair_close, pair_order, n_targets, most_rows = up
+    need = min(n[s] + targets.size, most_rows)  # one row per target with a window: most_rows bounds a list
+    if need > rows.shape[1]:
+        return need
     new = np.empty(targets.size, dtype=np.intp)
     k = 0
     for q in range(targets.size):
@@ -165,7 +174,7 @@ def _add(up, s, targets, t_s):
 def _remove(up, s, targets):
     """The held ones of ``targets`` leave s's list: one pass over the list (not one shift of it per
     target, as :func:`remove_held` does), the least close time looked up once."""
-    rows, n, row_of, next_close, win_target, win_close, pair_key, pair_close, pair_order, n_targets = up
+    rows, n, row_of, next_close, win_target, win_close, pair_key, pair_close, pair_order, n_targets, _ = up
     gone = np.empty(targets.size, dtype=np.intp)
     m = 0
     for q in range(targets.size):
@@ -212,7 +221,7 @@ def remove_held(up, s, target):
 @numba.njit(cache=True, nogil=True)
 def _move_on(up, s, t_s):
     """The targets whose held window closed by ``t_s`` move on to their next window (or leave)."""
-    rows, n, row_of, next_close, win_target, win_close, pair_key, pair_close, pair_order, n_targets = up
+    rows, n, row_of, next_close, win_target, win_close, pair_key, pair_close, pair_order, n_targets, _ = up
     m = n[s]
     moved = np.empty(m, dtype=np.intp)
     n_moved = kept = 0
@@ -236,10 +245,10 @@ def _move_on(up, s, t_s):
 @numba.njit(cache=True, nogil=True)
 def _apply_news(up, imaged_offsets, imaged_targets, known_offsets, known_targets, t_s):
     """Returns 0, or (changing nothing) the capacity the lists need first."""
-    rows, n, row_of, next_close, win_target, win_close, pair_key, pair_close, pair_order, n_targets = up
+    rows, n, row_of, next_close, win_target, win_close, pair_key, pair_close, pair_order, n_targets, most_rows = up
     need = 0
-    for r in range(n.size):
-        need = max(need, n[r] + known_offsets[r + 1] - known_offsets[r])
+    for r in range(n.size):  # at most one row per target with a window: most_rows bounds every list
+        need = max(need, min(n[r] + known_offsets[r + 1] - known_offsets[r], most_rows))
     if need > rows.shape[1]:
         return need
     for r in range(n.size):
@@ -255,7 +264,7 @@ def _apply_news(up, imaged_offsets, imaged_targets, known_offsets, known_targets
 @numba.njit(cache=True, nogil=True)
 def first_rows_into(up, sats, t_s, out, counts):
     """:meth:`UpcomingTargets.first_rows` into ``out [M, n]`` and ``counts [M]`` (closed ones moved on)."""
-    rows, n, row_of, next_close, win_target, win_close, pair_key, pair_close, pair_order, n_targets = up
+    rows, n, row_of, next_close, win_target, win_close, pair_key, pair_close, pair_order, n_targets, _ = up
     for i in range(sats.size):
         s = sats[i]
         if next_close[s] <= t_s:
