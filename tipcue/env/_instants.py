@@ -251,28 +251,65 @@ def _broadcast(t, k, state):
     return True
 
 
+@numba.njit(cache=True, nogil=True)
+def _by_target(sender, target, n):
+    """The first ``n`` news entries grouped by target: ``(targets [U] ascending, offsets [U + 1],
+    senders [n])``, target ``targets[u]``'s senders ``senders[offsets[u]:offsets[u + 1]]`` in the
+    entries' order."""
+    order = np.argsort(target[:n], kind="mergesort")
+    senders = np.empty(n, dtype=np.intp)
+    targets = np.empty(n, dtype=np.intp)
+    offsets = np.zeros(n + 1, dtype=np.intp)
+    u = -1
+    for q in range(n):
+        e = order[q]
+        if u < 0 or target[e] != targets[u]:
+            u += 1
+            targets[u] = target[e]
+            offsets[u] = q
+        senders[q] = sender[e]
+    offsets[u + 1] = n
+    return targets[: u + 1], offsets[: u + 2], senders
+
+
 @numba.njit(cache=True, nogil=True, parallel=True)
 def _deliver_by_receiver(links, kn, n_imaged, n_known, up, t):
     """The delivery and the upcoming lists' update of a broadcast (:func:`_deliver`, then
     :func:`_apply_news`, room reserved) one receiver at a time, the receivers on numba's threads:
-    each receiver's sets, learned times and list are its own, and it hears the images, then the
-    known targets, in the senders' order, as there. Used from :data:`PARALLEL_MIN_SATELLITES` on,
-    where a broadcast's S x news reads of the dense sets cost tens of ms."""
+    each receiver's sets, learned times and list are its own; it hears the images, then the known
+    targets, as there. The entries are grouped by target first, so that a receiver tests each news
+    target once (the first sender that links to it delivers it; a target already in its set needs
+    no test), not once per sender that reported it: at 10,000 satellites one broadcast after the first
+    scans held 50,000 entries of a few thousand targets, and took 13.7 s entry by entry. Used from
+    :data:`PARALLEL_MIN_SATELLITES` on."""
     learning = (kn.learned_s, t)
+    img_targets, img_offsets, img_senders = _by_target(kn.imaged_sender, kn.imaged_target, n_imaged)
+    kn_targets, kn_offsets, kn_senders = _by_target(kn.known_sender, kn.known_target, n_known)
+    known, imaged = kn.known, kn.imaged
     for r in numba.prange(links.shape[0]):
-        heard = np.empty(max(n_imaged, n_known), dtype=np.intp)
+        heard = np.empty(max(img_targets.size, kn_targets.size), dtype=np.intp)
         m = 0
-        for e in range(n_imaged):
-            if links[kn.imaged_sender[e], r]:
-                m = _hear(kn.known, kn.imaged, learning, r, kn.imaged_target[e], True, heard, m)
+        for u in range(img_targets.size):
+            j = img_targets[u]
+            if imaged[r, j]:
+                continue
+            for q in range(img_offsets[u], img_offsets[u + 1]):
+                if links[img_senders[q], r]:
+                    m = _hear(known, imaged, learning, r, j, True, heard, m)
+                    break
         if m:
-            _remove(up, r, np.sort(heard[:m]))
+            _remove(up, r, heard[:m])  # ascending: the targets are
         m = 0
-        for e in range(n_known):
-            if links[kn.known_sender[e], r]:
-                m = _hear(kn.known, kn.imaged, learning, r, kn.known_target[e], False, heard, m)
+        for u in range(kn_targets.size):
+            j = kn_targets[u]
+            if known[r, j]:
+                continue
+            for q in range(kn_offsets[u], kn_offsets[u + 1]):
+                if links[kn_senders[q], r]:
+                    m = _hear(known, imaged, learning, r, j, False, heard, m)
+                    break
         if m:
-            _add(up, r, np.sort(heard[:m]), t)
+            _add(up, r, heard[:m], t)
 
 
 @numba.njit(cache=True, nogil=True)
