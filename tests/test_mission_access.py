@@ -221,6 +221,20 @@ def test_sample_step_does_not_change_the_windows(case, geometric):
         np.testing.assert_allclose(other.t_close_s[b], windows.t_close_s[a], atol=mission.DEFAULT_TOLERANCE_S / 2)
 
 
+def test_blocks_of_satellites_change_nothing(case, geometric, monkeypatch):
+    """The windows are computed by blocks of satellites (to bound memory): blocks of one satellite
+    give every row of the one-block computation, bit for bit."""
+    from tipcue.mission import access
+
+    eph, u, t1 = case
+    windows = geometric[0]
+    assert eph.n_satellites > 1 and windows.n_windows > 0
+    monkeypatch.setattr(access, "_SATS_PER_BLOCK", 1)
+    blocked = mission.compute_access_windows(eph, THETA0, u, t_start_s=T_START, t_end_s=t1)
+    for name in ("sat", "target", "t_open_s", "t_close_s", "open_clipped", "close_clipped", "sat_offsets", "pair_key"):
+        np.testing.assert_array_equal(getattr(blocked, name), getattr(windows, name), err_msg=name)
+
+
 def test_tight_tolerance(case, geometric):
     eph, u, t1 = case
     fine = mission.compute_access_windows(eph, THETA0, u, t_start_s=T_START, t_end_s=t1, tolerance_s=1e-4)

@@ -626,20 +626,46 @@ def compute_access_windows(
     if n_tgt == 0:
         return empty()
 
-    # 1-2. Ground-track samples and the KD-tree join.
+    # 1. Ground-track samples; the bounds of every pass, from all satellites.
     t_samp, r_samp, v_samp = _ground_track_samples(ephemeris, theta0, t0, t1, step)
     _, rate, _, r_norm = _track_frame(r_samp.reshape(-1, 3).T, v_samp.reshape(-1, 3).T)
     lam_max = float(max_central_angle_rad(el_min, r_norm.max()))
     dt = t_samp[1] - t_samp[0]
     rho = lam_max + 1.1 * rate.max() * 0.5 * dt + 1e-3
     half_window_s = 1.5 * lam_max / rate.min() + 1.0
+    traj = _Trajectories(ephemeris, theta0)
+    # 2-5 by blocks of satellites: each pass is found and refined on its own, and from_rows sorts the
+    # rows, so the blocks only bound the memory of the passes in work (at 10,000 satellites and
+    # 160,000 targets, 38 M windows: all at once peaked at 17.6 GB).
+    parts = []
+    for b0 in range(0, n_sat, _SATS_PER_BLOCK):
+        b1 = min(n_sat, b0 + _SATS_PER_BLOCK)
+        part = _block_windows(traj, t_samp, r_samp[:, b0:b1], v_samp[:, b0:b1], b0, u, lower, rho, t1, el_min,
+                              sin_el, half_window_s, tol)  # fmt: skip
+        if part is not None:
+            parts.append(part)
+    if not parts:
+        return empty()
+    s, j, t_open, t_close, open_clipped, close_clipped = (np.concatenate(c) for c in zip(*parts))
+    return AccessWindows.from_rows(n_sat, n_tgt, t0, t1, el_min, s, j, t_open, t_close, open_clipped, close_clipped)
+
+
+#: Satellites per block of :func:`compute_access_windows` (its passes in work at once).
+_SATS_PER_BLOCK = 500
+
+
+def _block_windows(traj, t_samp, r_samp, v_samp, first_sat, u, lower, rho, t1, el_min, sin_el, half_window_s, tol):
+    """Steps 2-5 of :func:`compute_access_windows` for the satellites ``first_sat ..`` whose samples
+    are ``r_samp`` / ``v_samp [K, B, 3]``: ``(sat, target, t_open, t_close, open_clipped,
+    close_clipped)`` of their windows, or None."""
+    # 2. The KD-tree join.
     s, j, k = _candidate_passes(t_samp, r_samp, u, lower, rho)
     if s.size == 0:
-        return empty()
+        return None
+    k_sat = s  # the block's own index of the samples
+    s = s + first_sat
 
     # 3. Closest approach of each pass, clipped to [lower, t1]; a pass has a window iff in view there.
-    traj = _Trajectories(ephemeris, theta0)
-
     def margin_at(t, sat, uu):
         return _map_chunks(lambda tc, sc, uc: _elevation_margin(*traj.at(tc, sc, uc), sin_el), 2, t, sat, uu)
 
@@ -648,12 +674,12 @@ def compute_access_windows(
     u_w = np.ascontiguousarray(u[j].T)  # [3, N] component-major from here on
     t_star, g_star, half_est = _map_chunks(
         lambda t, r, v, sat, uu, lo_c: _closest_approach(traj, t, r, v, sat, uu, lo_c, t1, el_min), 3,
-        t_samp[k], r_samp[k, s].T, v_samp[k, s].T, s, u_w, lo_p)  # from the closest sample, in ECEF
+        t_samp[k], r_samp[k, k_sat].T, v_samp[k, k_sat].T, s, u_w, lo_p)  # from the closest sample, in ECEF
     _climb_to_peak(margin_at, t_star, g_star, s, u_w, lo_p, hi_p)
     has = g_star >= 0.0
     s, j, t_star, half_est, lo_p, u_w = s[has], j[has], t_star[has], half_est[has], lo_p[has], u_w[:, has]
     if s.size == 0:
-        return empty()
+        return None
 
     # 4. Brackets [t* - H, t*] and [t*, t* + H], cut to [lower, t1]. Only a cut end can be in view
     #    (H bounds a window's half-duration): evaluate those; in view there means a clipped end.
@@ -690,4 +716,4 @@ def compute_access_windows(
     # A window shorter than the tolerance could report open > close; t* is inside every window.
     t_open = np.minimum(t_open, t_star)
     t_close = np.maximum(t_close, t_star)
-    return AccessWindows.from_rows(n_sat, n_tgt, t0, t1, el_min, s, j, t_open, t_close, open_clipped, close_clipped)
+    return s, j, t_open, t_close, open_clipped, close_clipped
