@@ -62,8 +62,10 @@ pair (see ``_Trajectories``).
 
 from __future__ import annotations
 
+import concurrent.futures
 import dataclasses
 import math
+import os
 
 import numba
 import numpy as np
@@ -637,13 +639,18 @@ def compute_access_windows(
     # 2-5 by blocks of satellites: each pass is found and refined on its own, and from_rows sorts the
     # rows, so the blocks only bound the memory of the passes in work (at 10,000 satellites and
     # 160,000 targets, 38 M windows: all at once peaked at 17.6 GB).
-    parts = []
-    for b0 in range(0, n_sat, _SATS_PER_BLOCK):
+    def block(b0):
         b1 = min(n_sat, b0 + _SATS_PER_BLOCK)
-        part = _block_windows(traj, t_samp, r_samp[:, b0:b1], v_samp[:, b0:b1], b0, u, lower, rho, t1, el_min,
+        return _block_windows(traj, t_samp, r_samp[:, b0:b1], v_samp[:, b0:b1], b0, u, lower, rho, t1, el_min,
                               sin_el, half_window_s, tol)  # fmt: skip
-        if part is not None:
-            parts.append(part)
+
+    starts = range(0, n_sat, _SATS_PER_BLOCK)
+    workers = min(len(starts), _block_threads())
+    if workers > 1:  # the blocks' numpy and KD-tree work releases the GIL; results in block order
+        with concurrent.futures.ThreadPoolExecutor(max_workers=workers) as pool:
+            parts = [part for part in pool.map(block, starts) if part is not None]
+    else:
+        parts = [part for part in map(block, starts) if part is not None]
     if not parts:
         return empty()
     s, j, t_open, t_close, open_clipped, close_clipped = (np.concatenate(c) for c in zip(*parts))
@@ -652,6 +659,14 @@ def compute_access_windows(
 
 #: Satellites per block of :func:`compute_access_windows` (its passes in work at once).
 _SATS_PER_BLOCK = 500
+
+
+def _block_threads() -> int:
+    """Threads for the blocks: the cores this process may run on."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not Linux
+        return os.cpu_count() or 1
 
 
 def _block_windows(traj, t_samp, r_samp, v_samp, first_sat, u, lower, rho, t1, el_min, sin_el, half_window_s, tol):
