@@ -1,6 +1,6 @@
 """The scaling figure: env time, the single-core MuJoCo floor, reset and construction against S.
 
-Reads the JSON lines of ``bench/scale.py`` (the last line of each satellite count counts) and draws
+Reads the JSON lines of ``bench/scale.py`` (the median run of each satellite count) and draws
 them log-log, the 1x and 2x floor lines beside the env time, into a PNG.
 
     python bench/scale_figure.py docs/data/scale.jsonl --out docs/figures/scale.png
@@ -14,15 +14,21 @@ import sys
 
 
 def load(path: str) -> list[dict]:
-    rows: dict[int, dict] = {}
+    """The measured cases, one per satellite count: the run of median ``env_x_floor`` where a count
+    ran several times (the lower middle one of an even count)."""
+    rows: dict[int, list[dict]] = {}
     with open(path) as fh:
         for line in fh:
             line = line.strip()
             if line:
                 row = json.loads(line)
                 if "error" not in row:
-                    rows[int(row["n_satellites"])] = row
-    return [rows[n] for n in sorted(rows)]
+                    rows.setdefault(int(row["n_satellites"]), []).append(row)
+    out = []
+    for n in sorted(rows):
+        runs = sorted(rows[n], key=lambda r: r["env_x_floor"])
+        out.append(runs[(len(runs) - 1) // 2])
+    return out
 
 
 def main(argv=None) -> int:
