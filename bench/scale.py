@@ -116,14 +116,26 @@ def main(argv=None) -> int:
     for n in args.sats:
         cmd = [sys.executable, __file__, "--child", str(n), "--orbits", str(args.orbits), "--rate-per-sat",
                str(args.rate_per_sat), "--seed", str(args.seed)]  # fmt: skip
-        out = subprocess.run(cmd, capture_output=True, text=True)
-        line = out.stdout.strip().splitlines()[-1] if out.returncode == 0 and out.stdout.strip() else json.dumps(
-            {"n_satellites": n, "error": (out.stderr.strip().splitlines() or ["no output"])[-1]})
-        print(line, flush=True)
-        if args.out:
-            with open(args.out, "a") as fh:
-                fh.write(line + "\n")
+        emit(child_row(cmd, {"n_satellites": n}), args.out)
     return 0
+
+
+def child_row(cmd: list[str], key: dict) -> dict:
+    """Run one case in a fresh process (``cmd``): its last stdout line as JSON, or ``key`` with the
+    ``error`` it printed last when it failed."""
+    out = subprocess.run(cmd, capture_output=True, text=True)
+    if out.returncode == 0 and out.stdout.strip():
+        return json.loads(out.stdout.strip().splitlines()[-1])
+    return key | {"error": (out.stderr.strip().splitlines() or ["no output"])[-1]}
+
+
+def emit(row: dict, out: str | None) -> None:
+    """Print one JSON line, and append it to ``out`` when given."""
+    line = json.dumps(row)
+    print(line, flush=True)
+    if out:
+        with open(out, "a") as fh:
+            fh.write(line + "\n")
 
 
 if __name__ == "__main__":

@@ -12,8 +12,9 @@ from __future__ import annotations
 
 import argparse
 import json
-import subprocess
 import sys
+
+from scale import child_row, emit, walker_layout  # bench/ is the script's own directory, on sys.path
 
 
 def one(policy_name: str, n_sat: int, orbits: float, rate_per_sat: float, seed: int) -> dict:
@@ -21,9 +22,6 @@ def one(policy_name: str, n_sat: int, orbits: float, rate_per_sat: float, seed: 
     from tipcue.env import EnvConfig, TipCueParallelEnv
     from tipcue.policies import make_policy
     from tipcue.rollout import run_episode
-
-    sys.path.insert(0, __file__.rsplit("/", 1)[0])
-    from scale import walker_layout
 
     planes, phasing = walker_layout(n_sat)
     config = EnvConfig(constellation="walker", n_satellites=n_sat, walker_planes=planes, walker_phasing=phasing,
@@ -65,20 +63,13 @@ def main(argv=None) -> int:
     for name in args.policies:
         cmd = [sys.executable, __file__, "--child", name, "--sats", str(args.sats), "--orbits", str(args.orbits),
                "--rate-per-sat", str(args.rate_per_sat), "--seed", str(args.seed)]  # fmt: skip
-        out = subprocess.run(cmd, capture_output=True, text=True)
-        if out.returncode != 0:
-            row = {"policy": name, "error": (out.stderr.strip().splitlines() or ["no output"])[-1]}
-        else:
-            row = json.loads(out.stdout.strip().splitlines()[-1])
+        row = child_row(cmd, {"policy": name})
+        if "error" not in row:
             if name == "greedy":
                 greedy = row["total_reward"]
             if greedy:
                 row["reward_vs_greedy"] = round(row["total_reward"] / greedy, 4)
-        line = json.dumps(row)
-        print(line, flush=True)
-        if args.out:
-            with open(args.out, "a") as fh:
-                fh.write(line + "\n")
+        emit(row, args.out)
     return 0
 
 

@@ -551,15 +551,22 @@ def _step_shard(att, j):
 
 
 @_jit
+def _commit_integral(att, s0, s1):
+    """The rate servo's integral of satellites ``s0 .. s1 - 1`` takes the evaluation's new value
+    (``z = z_new``), as the physics steps on."""
+    for s in range(s0, s1):
+        for i in range(3):
+            att.z[s, i] = att.z_new[s, i]
+
+
+@_jit
 def _step_group(att, g, t, theta):
     """Thread group ``g``'s part of a control step: for each of its shards, commit the rate servo's
     integral, step the physics (:func:`_step_shard`) and evaluate the flight software at the next
     instant ``t`` (Earth angle ``theta``); returns the first non-zero evaluation status, or 0."""
     status = STATUS_OK
     for j in range(att.groups[g], att.groups[g + 1]):
-        for s in range(att.shard_first[j], att.shard_first[j + 1]):
-            for i in range(3):
-                att.z[s, i] = att.z_new[s, i]
+        _commit_integral(att, att.shard_first[j], att.shard_first[j + 1])
         _step_shard(att, j)
         st = evaluate_range(att, t, theta, att.shard_first[j], att.shard_first[j + 1])
         if status == STATUS_OK:
@@ -583,10 +590,7 @@ def step_and_evaluate(att, t, theta, status):
     satellite's arithmetic is the same either way."""
     n_groups = att.groups.shape[0] - 1
     if att.shard_first.shape[0] == 2:
-        z, z_new = att.z, att.z_new
-        for s in range(z.shape[0]):
-            for i in range(3):
-                z[s, i] = z_new[s, i]
+        _commit_integral(att, 0, att.z.shape[0])
         for _ in range(att.n_sub):
             _call_mj_step(att.fn_addr, att.m_addr, att.d_addr)
         return evaluate(att, t, theta)

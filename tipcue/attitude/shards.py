@@ -11,9 +11,10 @@ Every satellite's arithmetic is the same in any layout (MuJoCo's dynamics of ind
 trees do not mix them), so a sharded episode is bit for bit the episode of one model; the tests
 hold a 400-satellite episode to that.
 
-Measured on the 2-core development machine (``bench/scale.py --shards``; docs/performance.md):
-``mj_step`` costs 3.6-3.8 us per satellite and RK4 step from 50 to 2,000 satellites per model, so
-the shard size only sets the compile time and the count of models; 250 compiles in 0.5 s.
+Measured on the 2-core development machine (docs/performance.md, "Planet scale"): ``mj_step`` costs
+3.6-3.8 us per satellite and RK4 step from 50 to 2,000 satellites per model, so the shard size only
+sets the compile time and the count of models; a 1,000-satellite env (4 shards of 250) is built in
+0.7-1.1 s, one model of 1,000 took 8.3 s.
 """
 
 from __future__ import annotations

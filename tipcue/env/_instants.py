@@ -288,28 +288,29 @@ def _deliver_by_receiver(links, kn, n_imaged, n_known, up, t):
     known, imaged = kn.known, kn.imaged
     for r in numba.prange(links.shape[0]):
         heard = np.empty(max(img_targets.size, kn_targets.size), dtype=np.intp)
-        m = 0
-        for u in range(img_targets.size):
-            j = img_targets[u]
-            if imaged[r, j]:
-                continue
-            for q in range(img_offsets[u], img_offsets[u + 1]):
-                if links[img_senders[q], r]:
-                    m = _hear(known, imaged, learning, r, j, True, heard, m)
-                    break
+        m = _hear_grouped(links, r, img_targets, img_offsets, img_senders, known, imaged, learning, True, heard)
         if m:
             _remove(up, r, heard[:m])  # ascending: the targets are
-        m = 0
-        for u in range(kn_targets.size):
-            j = kn_targets[u]
-            if known[r, j]:
-                continue
-            for q in range(kn_offsets[u], kn_offsets[u + 1]):
-                if links[kn_senders[q], r]:
-                    m = _hear(known, imaged, learning, r, j, False, heard, m)
-                    break
+        m = _hear_grouped(links, r, kn_targets, kn_offsets, kn_senders, known, imaged, learning, False, heard)
         if m:
             _add(up, r, heard[:m], t)
+
+
+@numba.njit(cache=True, nogil=True)
+def _hear_grouped(links, r, targets, offsets, senders, known, imaged, learning, is_image, heard):
+    """Receiver r hears each of the grouped news ``targets`` (:func:`_by_target`) that the first of its
+    senders linking to r delivers (:func:`_hear`), unless r has it already (in I_r for an image, in
+    K_r for a known target: then no link is tested); the news into ``heard``, returns their count."""
+    m = 0
+    for u in range(targets.size):
+        j = targets[u]
+        if imaged[r, j] if is_image else known[r, j]:
+            continue
+        for q in range(offsets[u], offsets[u + 1]):
+            if links[senders[q], r]:
+                m = _hear(known, imaged, learning, r, j, is_image, heard, m)
+                break
+    return m
 
 
 @numba.njit(cache=True, nogil=True)

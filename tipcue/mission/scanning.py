@@ -174,24 +174,25 @@ def _cap_ranges(p_mid, cap, lon_sorted, band_start):
         first, last = band_start[b], band_start[b + 1]
         if first == last:
             continue
-        if all_lon or half >= math.pi:
+        if all_lon:
             ranges[n, 0], ranges[n, 1] = first, last
             n += 1
             continue
         lons = lon_sorted[first:last]
-        lo_lon, hi_lon = lon_c - half, lon_c + half
-        if lo_lon < -math.pi:  # across the date line: [lo + 2 pi, pi] and [-pi, hi]
-            ranges[n, 0], ranges[n, 1] = first + np.searchsorted(lons, lo_lon + 2.0 * math.pi, side="left"), last
-            ranges[n + 1, 0], ranges[n + 1, 1] = first, first + np.searchsorted(lons, hi_lon, side="right")
-            n += 2
-        elif hi_lon > math.pi:
-            ranges[n, 0], ranges[n, 1] = first + np.searchsorted(lons, lo_lon, side="left"), last
-            ranges[n + 1, 0], ranges[n + 1, 1] = first, first + np.searchsorted(lons, hi_lon - 2.0 * math.pi, side="right")
-            n += 2
-        else:
-            ranges[n, 0] = first + np.searchsorted(lons, lo_lon, side="left")
-            ranges[n, 1] = first + np.searchsorted(lons, hi_lon, side="right")
+        lo_lon, hi_lon = lon_c - half, lon_c + half  # wrapped into [-pi, pi] (half < pi / 2 here)
+        if lo_lon < -math.pi:
+            lo_lon += 2.0 * math.pi
+        if hi_lon > math.pi:
+            hi_lon -= 2.0 * math.pi
+        lo = first + np.searchsorted(lons, lo_lon, side="left")
+        hi = first + np.searchsorted(lons, hi_lon, side="right")
+        if lo_lon <= hi_lon:
+            ranges[n, 0], ranges[n, 1] = lo, hi
             n += 1
+        else:  # across the date line: [lo, pi] and [-pi, hi]
+            ranges[n, 0], ranges[n, 1] = lo, last
+            ranges[n + 1, 0], ranges[n + 1, 1] = first, hi
+            n += 2
     return ranges[:n]
 
 

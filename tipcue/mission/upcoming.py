@@ -33,6 +33,12 @@ UpcomingRows = collections.namedtuple(
 )
 
 
+def _most_rows(windows: AccessWindows) -> int:
+    """The longest a list can be: one row per target, each with a window of the satellite, so at most
+    the satellite's windows (the room of a broadcast's worst case, all its news to one list)."""
+    return int(np.diff(windows.sat_offsets).max(initial=0))
+
+
 class UpcomingTargets:
     def __init__(self, windows: AccessWindows):
         self.windows = windows
@@ -43,14 +49,12 @@ class UpcomingTargets:
         self._next_close_s = np.full(n_sat, np.inf)
         # row_of[s, j]: the row of target j in satellite s's list (-1: not in it).
         self._row_of = np.full((n_sat, windows.n_targets), -1, dtype=np.int32)
-        # The longest a list can be: one row per target, each with a window of the satellite, so at
-        # most the satellite's windows (the room of a broadcast's worst case, news to one list).
-        self.most_rows = int(np.diff(windows.sat_offsets).max(initial=0))
+        self.most_rows = _most_rows(windows)
 
     def __setstate__(self, state: dict) -> None:
         self.__dict__.update(state)
         if "most_rows" not in state:  # pickled before the bound existed
-            self.most_rows = int(np.diff(self.windows.sat_offsets).max(initial=0))
+            self.most_rows = _most_rows(self.windows)
 
     def _grow(self, need: int) -> None:
         """Room for ``need`` rows in every list (a kernel that found too little room changed nothing)."""
