@@ -112,10 +112,11 @@ def test_scan_ground_track_is_the_ephemeris_rotated_to_earth_fixed():
 
 
 def test_broadcasts_in_the_loop_or_in_python_give_the_same_episode(monkeypatch):
-    """The loop makes a broadcast itself when nothing else happens at its instant; where the
-    upcoming lists might lack room for the news (an initial capacity of 1 makes that frequent) or a
-    scan completes there, Python calls the same compiled broadcast. Either way, the same episode,
-    with every broadcast made once and the give-ups of a string's colliding choices."""
+    """The loop makes a broadcast itself, after the instant's scan completions; where the upcoming
+    lists might lack room for the news or a scan's reveal (an initial capacity of 1 makes that
+    frequent), Python grows them and calls the same compiled broadcast and scan completion. Either
+    way, the same episode, with every broadcast made once and the give-ups of a string's colliding
+    choices."""
     from tipcue.env.core import TipCueSimulation
     from tipcue.mission import upcoming
 
@@ -133,9 +134,9 @@ def test_broadcasts_in_the_loop_or_in_python_give_the_same_episode(monkeypatch):
         in_python_by_capacity[capacity] = len(in_python)
     _assert_same_episode(runs[64], runs[1], "capacity 1")
     assert (runs[64][0]["failures"]["reason"] == FAILED_ALREADY_IMAGED).sum() > 20  # give-ups happened
-    # most in the loop (those at a scan's completion are Python's); more in Python where room lacks
+    # most in the loop; more in Python where room lacks
     n = runs[64][2].knowledge.broadcasts
-    assert 0 < in_python_by_capacity[64] < n / 2
+    assert in_python_by_capacity[64] < n / 2
     assert in_python_by_capacity[1] > in_python_by_capacity[64]
 
 

@@ -1,7 +1,8 @@
 """The compiled event engine: the deciding satellites' new actions (:func:`start_actions`), the
 event loop between two decisions (advances and the instants' images, closed windows, masked ends
-and broadcasts in one call, :func:`run_to_event`), a broadcast (:func:`broadcast`), a completed
-scan's ground track (:func:`scan_ground_track`) and the deciding satellites' observations
+scans and broadcasts in one call, :func:`run_to_event`), a broadcast (:func:`broadcast`), a
+completed scan (:func:`complete_scan`, its ground track :func:`scan_ground_track`) and the deciding
+satellites' observations
 (:func:`observe_into`).
 
 The engine's state travels as one :data:`EngineState` record of named records, each owned by the
@@ -21,16 +22,17 @@ need no compiled class; each object keeps its arrays and hands out a record of t
 the attitude (:func:`tipcue.attitude._kernels.advance_loop`, MuJoCo's C ``mj_step`` inside),
 record the scanned instants, then handle the instant reached: images (the ledger's same-instant
 split, :func:`tipcue.mission.ledger.record_images`; the imager's sets and news, its upcoming list,
-the log), scanned instants, windows closed without an image, masked actions ending. It returns at
-the first instant at which some satellite must decide, a scan completes (the Python side completes
-it: geometry, reveal, knowledge) or the clock event ``k_clock`` (a broadcast it cannot make, a
-frame, the episode's end) comes, with the instant's own handling done; the rest of that instant is
-Python's. A broadcast it makes itself when nothing else happens at its instant (:func:`broadcast`:
+the log), scanned instants, windows closed without an image, masked actions ending, completed
+scans (:func:`complete_scan`: geometry, reveal, knowledge, first reveals, the log; with
+``episode.loop_scans``, else the Python side completes them with the same kernel). It returns at
+the first instant at which some satellite must decide, a scan completes that it leaves to the
+Python side, or the clock event ``k_clock`` (a broadcast it cannot make, a frame, the episode's
+end) comes, with the instant's own handling done; the rest of that instant is Python's. A broadcast it makes itself when nothing else happens at its instant (:func:`broadcast`:
 the news, the upcoming lists, the give-ups) and runs on; the Python side calls the same
 broadcast (:func:`broadcast`) for a broadcast at an instant it finishes. ``tests/test_eventlog_identity.py``
 holds the loop to the episodes recorded before this was the only loop.
 
-Statuses: :data:`AT_EVENT` (instant ``k`` handled, a scan completes there or it is ``k_clock``),
+Statuses: :data:`AT_EVENT` (instant ``k`` handled, a scan left to Python completes there or it is ``k_clock``),
 :data:`DECIDE` (instant ``k`` handled, only decisions are left of it; :data:`OBSERVED`: and the
 deciding satellites observed, when asked), :data:`NEED_ROOM` (nothing done: the log or the
 news buffers need room for one more instant's rows, ``S`` each; grow them and call again),
@@ -50,8 +52,9 @@ from ..attitude._kernels import MODE_NADIR, MODE_TARGET, N_REC, NEVER_STEP, O_ER
 from ..attitude._kernels import AttitudeLoop, advance_loop, body_frames
 from ..attitude.shards import PARALLEL_MIN_SATELLITES
 from ..mission.comm import N_BROADCASTS, N_IMAGED_NEWS, N_IN_FLIGHT, N_KNOWN_NEWS, KnowledgeRows, _deliver
-from ..mission.comm import _deliver_arriving, _hear
+from ..mission.comm import _deliver_arriving, _hear, _learn_ascending
 from ..mission.ledger import LedgerRows, record_images
+from ..mission.scanning import scanned_in_band
 from ..mission.upcoming import UpcomingRows, _add, _apply_news, _remove, first_rows_into, remove_held
 from ..orbit._compiled import hermite_state, hermite_weights, states_at_times
 from ..orbit.constants import OMEGA_EARTH_RAD_S
@@ -73,7 +76,7 @@ from .actions import (
     _start_scan_row,
 )
 from .events import FAILED_ALREADY_IMAGED, FAILED_MASKED, FAILED_WINDOW_CLOSED, FAILURE_CODE, N_DECISIONS, N_FAILURES
-from .events import N_IMAGES, LogRows
+from .events import N_IMAGES, N_SCANS, LogRows
 from .observation import SlotSources, _observation_kernel
 
 AT_EVENT, DECIDE, NEED_ROOM, DIVERGED, OBSERVED = 0, 1, 2, 3, 4
@@ -87,15 +90,29 @@ _ALREADY_IMAGED_CODE = FAILURE_CODE[FAILED_ALREADY_IMAGED]
 #: ``link_plan [B or 1, S, S]`` (:func:`links_at`), or, with delayed delivery, at which broadcast each
 #: receiver hears what each sender sent at each ``arrival [B, S, S]`` (int32, -1 never; else ``[0, 0,
 #: 0]``) and the last of them ``last_arrival [B, S]``; the observation's columns ``obs_offsets``
-#: (:attr:`tipcue.env.observation.ObsLayout.kernel_offsets`); the target slots' sources
-#: (:data:`tipcue.env.observation.SlotSources`).
+#: (:attr:`tipcue.env.observation.ObsLayout.kernel_offsets`); whether the loop completes the scans
+#: itself ``loop_scans`` (not with an observation builder's scan hook or oracle knowledge: the
+#: Python side does); the target slots' sources (:data:`tipcue.env.observation.SlotSources`) and the
+#: scans' data (:data:`ScanRows`).
 EpisodeRows = collections.namedtuple(
     "EpisodeRows",
-    "tc warmup_k active_k scan_duration_k scan_tol_mrp k_final k_comm link_plan arrival last_arrival obs_offsets sources",
+    "tc warmup_k active_k scan_duration_k scan_tol_mrp k_final k_comm link_plan arrival last_arrival obs_offsets "
+    "loop_scans sources scan",
+)
+#: A completed scan's fixed data: the ephemeris' grid and step ``eph_grid``, ``eph_step_s`` and the
+#: Earth angle at t = 0 ``theta0`` (the ground track, :func:`scan_ground_track`), the scan's radius as
+#: a central angle ``lam`` [rad] and the chords that decide a pair at once or bound the candidates
+#: ``chord_in``, ``chord_out``, the targets' :class:`tipcue.mission.scanning.ZIndex` (``z_u z_lon
+#: z_appear z_band_start z_order``) and their unit vectors and appearance times ``u_ecef [T, 3]``,
+#: ``appear_time_s [T]`` (:func:`tipcue.mission.scanning.scanned_in_band`).
+ScanRows = collections.namedtuple(
+    "ScanRows",
+    "eph_grid eph_step_s theta0 lam chord_in chord_out z_u z_lon z_appear z_band_start z_order u_ecef appear_time_s",
 )
 #: The env's arrays the engine writes: ``deciding [S]``, ``last_decision_k [S]``, the observed slots'
-#: window rows ``obs_rows [S, N]`` (-1: padded) and each target's first imager ``first_imager [T]``.
-EnvRows = collections.namedtuple("EnvRows", "deciding last_decision_k obs_rows first_imager")
+#: window rows ``obs_rows [S, N]`` (-1: padded), each target's first imager ``first_imager [T]``, and
+#: its first reveal's time and scanner ``first_reveal_s [T]`` (inf: none), ``first_scanner [T]``.
+EnvRows = collections.namedtuple("EnvRows", "deciding last_decision_k obs_rows first_imager first_reveal_s first_scanner")
 #: The loop's scratch space: room for the attitude record of one advance ``rec [R, S, N_REC]``
 #: (longer advances allocate their own), ``stop_from [S]``, the action bits ``flags [S]`` (uint8)
 #: and the attitude kernel's status ``attitude_status [1]``.
@@ -115,14 +132,15 @@ ObserveRequest = collections.namedtuple("ObserveRequest", "observe obs mask")
 def plain(state: EngineState) -> tuple:
     """``state`` as nested plain tuples, the form the compiled entries take (:func:`_named`)."""
     ep = state.episode
-    return (tuple(ep[:-1]) + (tuple(ep.sources),),) + tuple(tuple(record) for record in state[1:])
+    return (tuple(ep[:-2]) + (tuple(ep.sources), tuple(ep.scan)),) + tuple(tuple(record) for record in state[1:])
 
 
 @numba.njit(cache=True, nogil=True)
 def _named(t):
     """The :data:`EngineState` of :func:`plain`'s tuples."""
     e = t[0]
-    episode = EpisodeRows(e[0], e[1], e[2], e[3], e[4], e[5], e[6], e[7], e[8], e[9], e[10], SlotSources(*e[11]))
+    episode = EpisodeRows(e[0], e[1], e[2], e[3], e[4], e[5], e[6], e[7], e[8], e[9], e[10], e[11], SlotSources(*e[12]),
+                          ScanRows(*e[13]))  # fmt: skip
     return EngineState(episode, EnvRows(*t[1]), ActionRows(*t[2]), LedgerRows(*t[3]), KnowledgeRows(*t[4]),
                        UpcomingRows(*t[5]), LogRows(*t[6]), AttitudeLoop(*t[7]), LoopScratch(*t[8]))  # fmt: skip
 
@@ -381,6 +399,7 @@ def run_to_event(k, k_clock, k_att, loop_broadcasts, state_tuples, rewards, requ
     k_in = k
     while True:
         if (log.counts[N_IMAGES] + n_sat > log.image_f.shape[0] or log.counts[N_FAILURES] + n_sat > log.failure_f.shape[0]
+                or log.counts[N_SCANS] + n_sat > log.scan_f.shape[0]
                 or kn.counts[N_IMAGED_NEWS] + n_sat > kn.imaged_sender.size):  # fmt: skip
             return k, NEED_ROOM
         k_next, record = _plan_advance(acts, k, k_clock, ep.warmup_k, ep.active_k, NEVER_STEP, stop_from)
@@ -424,8 +443,8 @@ def run_to_event(k, k_clock, k_att, loop_broadcasts, state_tuples, rewards, requ
                 for s in range(n_sat):
                     if flags[s] & MASKED_ENDS:
                         _end_action(acts, env.deciding, s)
-            if happening & SCAN_ENDS:
-                return k, AT_EVENT
+            if happening & SCAN_ENDS and not (ep.loop_scans and _complete_scans(t, state)):
+                return k, AT_EVENT  # the Python side completes the scans (all, or those left for room)
         if k >= k_clock:
             if not (k_comm > 0 and k < ep.k_final and k % k_comm == 0 and _broadcast(t, k, state)):
                 return k, AT_EVENT
@@ -555,3 +574,87 @@ def scan_ground_track(eph_grid, eph_step_s, t_s, sat, theta0, r_ecef_out):
         r_ecef_out[i, 0] = c * rv[0] + sn * rv[1]
         r_ecef_out[i, 1] = -sn * rv[0] + c * rv[1]
         r_ecef_out[i, 2] = rv[2]
+
+
+@numba.njit(cache=True, nogil=True)
+def _complete_scans(t, state):
+    """The scans that end at ``t`` (``SCAN_ENDS`` in the action bits), in satellite order: each
+    completed (:func:`_complete_scan`), its action ended and its bit cleared. Returns False at the
+    first that lacks room (its news, its upcoming list): it and the later ones are left, bits set, to
+    the Python side, which grows the buffers and completes them with the same kernel."""
+    acts, env, flags = state.actions, state.env, state.scratch.flags
+    for s in range(flags.size):
+        if flags[s] & SCAN_ENDS:
+            if _complete_scan(t, s, state) >= 0:
+                return False
+            _end_action(acts, env.deciding, s)
+            flags[s] ^= SCAN_ENDS  # set: cleared
+    return True
+
+
+@numba.njit(cache=True, nogil=True)
+def complete_scan(t, s, state_tuples):
+    """:func:`_complete_scan` from Python (``state_tuples``: :func:`plain`)."""
+    return _complete_scan(t, s, _named(state_tuples))
+
+
+@numba.njit(cache=True, nogil=True)
+def _complete_scan(t, s, state):
+    """Satellite ``s``'s scan completes at ``t`` (the one implementation of the rule): the targets
+    within the scan's radius of its ground track at a scanned instant, appeared by then
+    (:func:`scan_reveal`), join K_s; those new to it are queued as news and enter its upcoming list;
+    the ones nobody had revealed before record ``t`` and ``s`` as their first reveal; the scan is
+    logged (start, end, satellite, scanned instants, revealed, new). The action is not ended here.
+    Returns -1, or, having changed nothing, the number of revealed targets the news buffer and the
+    upcoming lists need room for (grow them by as much and call again)."""
+    acts, env, kn, up, log = state.actions, state.env, state.knowledge, state.upcoming, state.log
+    tc = state.episode.tc
+    revealed = scan_reveal(state.episode.scan, acts.scanned_k[s, : acts.n_scanned[s]], tc, s)
+    n_news = kn.counts[N_KNOWN_NEWS]
+    if (n_news + revealed.size > kn.known_sender.size
+            or min(up.n[s] + revealed.size, up.most_rows) > up.rows.shape[1]):  # fmt: skip
+        return revealed.size
+    new = np.empty(revealed.size, dtype=np.intp)
+    m = _learn_ascending(kn.known, kn.learned_s, s, revealed, new, t)  # revealed: ascending and unique
+    for i in range(m):
+        kn.known_sender[n_news + i] = s
+        kn.known_target[n_news + i] = new[i]
+    kn.counts[N_KNOWN_NEWS] = n_news + m
+    if m:
+        _add(up, s, new[:m], t)  # room checked above: the list grows by at most m rows
+    for i in range(m):
+        j = new[i]
+        if not np.isfinite(env.first_reveal_s[j]):
+            env.first_reveal_s[j] = t
+            env.first_scanner[j] = s
+    row = log.counts[N_SCANS]
+    log.scan_f[row, 0] = acts.k_start[s] * tc
+    log.scan_f[row, 1] = t
+    log.scan_i[row, 0] = s
+    log.scan_i[row, 1] = acts.n_scanned[s]
+    log.scan_i[row, 2] = revealed.size
+    log.scan_i[row, 3] = m
+    log.scan_i[row, 4] = 1  # complete
+    log.counts[N_SCANS] = row + 1
+    return -1
+
+
+@numba.njit(cache=True, nogil=True)
+def scan_reveal(scan, scanned_k, tc, s):
+    """The targets satellite ``s`` reveals (ascending) having scanned at the instants ``scanned_k``
+    (control periods ``tc`` [s]): its ground track there (:func:`scan_ground_track`), as unit vectors,
+    against the targets (:func:`tipcue.mission.scanning.scanned_in_band`; ``scan``: :data:`ScanRows`)."""
+    n_k = scanned_k.size
+    if n_k == 0:
+        return np.zeros(0, dtype=np.intp)
+    t_seen = np.empty(n_k)
+    for i in range(n_k):
+        t_seen[i] = scanned_k[i] * tc
+    p = np.empty((n_k, 3))
+    scan_ground_track(scan.eph_grid, scan.eph_step_s, t_seen, s, scan.theta0, p)
+    for i in range(n_k):
+        norm = math.sqrt(p[i, 0] * p[i, 0] + p[i, 1] * p[i, 1] + p[i, 2] * p[i, 2])
+        for c in range(3):
+            p[i, c] = p[i, c] / norm
+    return scanned_in_band(scan.z_u, scan.z_appear, scan.z_lon, scan.z_band_start, scan.z_order, scan.u_ecef,
+                           scan.appear_time_s, p, t_seen, scan.chord_in, scan.chord_out, scan.lam)  # fmt: skip

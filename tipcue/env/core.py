@@ -24,7 +24,9 @@ start, latest end, image window and target). ``run()`` advances until at least o
 (or the episode is over) and returns; only the satellites whose action ended must decide. The one
 event loop is compiled (:func:`tipcue.env._instants.run_to_event`); within one instant it handles,
 in this order: images (the reward ledger: same-instant first images split), scanned instants,
-completed scans (here: :meth:`TipCueSimulation._complete_scan`, the scan's geometry and reveal),
+completed scans (:func:`tipcue.env._instants.complete_scan`, the scan's geometry, reveal and
+knowledge: in the loop, or from :meth:`TipCueSimulation._complete_scan` with an observation
+builder's scan hook, the oracle, or a buffer to grow),
 image windows closed without an image, masked actions ending; on broadcast instants the broadcast
 and the give-ups (imaging satellites that heard their target was imaged: one compiled
 :func:`~tipcue.env._instants.broadcast`), and at the last instant ``_finish``.
@@ -42,8 +44,8 @@ from ..attitude._kernels import N_REC
 from ..mission import DEFAULT_GROUND_STATIONS, Knowledge, RewardLedger, clip_windows_to_daylight
 from ..mission import compute_access_windows, ground_contact
 from ..mission.comm import N_IN_FLIGHT
-from ..mission.geometry import ground_radius_to_central_angle_rad
-from ..mission.scanning import ZIndex, scanned_targets_unchecked
+from ..mission.geometry import chord_from_central_angle, ground_radius_to_central_angle_rad
+from ..mission.scanning import ZIndex
 from ..mission.scenario import EpisodeContext, checked_links, checked_targets, checked_windows, resolve, target_generator
 from ..mission.upcoming import UpcomingTargets
 from ..orbit import Ephemeris, earth_rotation_angle_rad, random_epoch_utc
@@ -154,7 +156,6 @@ class TipCueSimulation:
         )  # fmt: skip
         generator = target_generator(cfg.targets, cfg.target_options)
         self.targets = checked_targets(generator(target_rng, context), generator, context)
-        self._target_z_index = ZIndex(self.targets.u_ecef, self.targets.appear_time_s)
         self.windows = compute_access_windows(
             self.ephemeris,
             self.theta0_rad,
@@ -194,11 +195,24 @@ class TipCueSimulation:
         w = self.windows
         sources = SlotSources(w.target, w.t_open_s, w.t_close_s, self.targets.r_ecef_m, self.targets.priority)
         last_arrival = self._arrival.max(axis=2) if self._arrival.size else np.zeros((0, 0), dtype=np.int32)
+        zi = ZIndex(self.targets.u_ecef, self.targets.appear_time_s)
+        lam = self._scan_radius_rad
+        chord = float(chord_from_central_angle(lam))
+        scan = _instants.ScanRows(
+            self.ephemeris.grid, float(self.ephemeris.step_s), self.theta0_rad, lam, chord * (1.0 - 1e-9),
+            chord * (1.0 + 1e-9), zi.u, zi.lon, zi.appear_time_s, zi.band_start, zi.order,
+            np.ascontiguousarray(self.targets.u_ecef, dtype=float), np.ascontiguousarray(self.targets.appear_time_s, dtype=float),
+        )  # fmt: skip
+        # The loop completes the scans itself unless an observation builder's hook or the oracle needs
+        # the Python side (:meth:`_finish_instant`).
+        loop_scans = self.observation_builder_class is None and cfg.knowledge != "oracle"
         self._episode_rows = _instants.EpisodeRows(
             self.control_period_s, p.warmup_k, p.active_k, p.duration_k, self._scan_tol_mrp, self.k_final,
-            self._k_comm, self._link_plan, self._arrival, last_arrival, self.layout.kernel_offsets, sources,
+            self._k_comm, self._link_plan, self._arrival, last_arrival, self.layout.kernel_offsets, loop_scans,
+            sources, scan,
         )  # fmt: skip
-        self._env_rows = _instants.EnvRows(self.deciding, self.last_decision_k, self._obs_rows, self.first_imager)
+        self._env_rows = _instants.EnvRows(self.deciding, self.last_decision_k, self._obs_rows, self.first_imager,
+                                           self.first_reveal_s, self.first_scanner)  # fmt: skip
         # The observation builder's features after Table 1 ("plus", or the config's: tipcue.env.observing).
         cls = self.observation_builder_class
         self.observation_builder = cls(n) if cls is not None else None
@@ -452,7 +466,8 @@ class TipCueSimulation:
         return scratch
 
     def _finish_instant(self, flags: np.ndarray) -> bool:
-        """The rest of an instant the compiled loop handled up to its scan completions: those, then
+        """The rest of an instant the compiled loop handled up to its scan completions: those it left
+        (all of them with an observation builder or the oracle, else those that lacked room), then
         the clock's events; True when :meth:`run` returns (someone decides, or the episode ended)."""
         if self.oracle is not None:
             self.oracle.reveal(self)
@@ -461,6 +476,7 @@ class TipCueSimulation:
             for s in done.tolist():
                 self._complete_scan(s)
             self._end_action(done)
+            flags[done] = flags[done] & ~np.uint8(SCAN_ENDS)
         stop = self._clock_events()
         if self.frame_period_k and self.k % self.frame_period_k == 0:
             self.on_frame()
@@ -500,24 +516,20 @@ class TipCueSimulation:
         self.log.finish(t, self.actions.scanning(), self.actions.k_start * self.control_period_s)
 
     def _complete_scan(self, s: int) -> None:
+        """Satellite ``s``'s scan completes now, outside the compiled loop: the observation builder's
+        hook first (its ground track), then the loop's own kernel (:func:`_instants.complete_scan`),
+        given room for the news and the upcoming list (grown as it asks)."""
         t = self.t_s
-        t_start = self.actions.k_start[s] * self.control_period_s
-        ks = self.actions.scanned_instants(s)
-        revealed = np.zeros(0, dtype=np.intp)
-        if ks.size:
-            t_seen = ks * self.control_period_s
-            r_ecef = np.empty((ks.size, 3))
-            _instants.scan_ground_track(self.ephemeris.grid, self.ephemeris.step_s, t_seen, s, self.theta0_rad, r_ecef)
-            # Every target (those not appeared by an instant do not count there), the z band's only.
-            revealed = scanned_targets_unchecked(
-                self.targets.u_ecef, self.targets.appear_time_s, r_ecef, t_seen, self._scan_radius_rad,
-                self._target_z_index,
-            )
         if self.observation_builder is not None:
-            self.observation_builder.on_scan(self, s, t, r_ecef if ks.size else None, t_seen if ks.size else None)
-        new = self.knowledge.learn_scanned(s, revealed, t)
-        self.upcoming.add(s, new, t)
-        first = new[~np.isfinite(self.first_reveal_s[new])]
-        self.first_reveal_s[first] = t
-        self.first_scanner[first] = s
-        self.log.scan(t_start, t, s, int(ks.size), int(revealed.size), int(new.size))
+            ks = self.actions.scanned_instants(s)
+            r_ecef = t_seen = None
+            if ks.size:
+                t_seen = ks * self.control_period_s
+                r_ecef = np.empty((ks.size, 3))
+                _instants.scan_ground_track(self.ephemeris.grid, self.ephemeris.step_s, t_seen, s, self.theta0_rad,
+                                            r_ecef)  # fmt: skip
+            self.observation_builder.on_scan(self, s, t, r_ecef, t_seen)
+        self.log.rows["scans"].reserve(1)
+        while (need := _instants.complete_scan(t, s, self._engine_state())) >= 0:
+            self.knowledge.reserve_news("known", need)
+            self.upcoming.reserve(need)

@@ -44,7 +44,9 @@ N_DECISIONS, N_IMAGES, N_FAILURES, N_SCANS = range(len(TABLES))
 
 #: The log's buffers as the compiled kernels take them (:meth:`EventLog.kernel_rows`): each table's
 #: float and int rows and ``counts`` (int64 [4]), the fill count of each, which a kernel advances.
-LogRows = collections.namedtuple("LogRows", "decision_f decision_i image_f image_i failure_f failure_i counts")
+LogRows = collections.namedtuple(
+    "LogRows", "decision_f decision_i image_f image_i failure_f failure_i scan_f scan_i counts"
+)
 
 
 class EventRows:
@@ -96,15 +98,16 @@ class EventLog:
         """The buffers as the compiled kernels write them, with room for ``room`` more rows in each
         table (a buffer's growth replaces it: ask again after a growth)."""
         rows = self.rows
-        decisions, images, failures = rows["decisions"], rows["images"], rows["failures"]
+        decisions, images, failures, scans = rows["decisions"], rows["images"], rows["failures"], rows["scans"]
         if room:
-            for table in (decisions, images, failures):
+            for table in (decisions, images, failures, scans):
                 table.reserve(room)
         cached = self.__dict__.get("_kernel_rows")
         if (cached is None or cached.decision_f is not decisions.floats or cached.image_f is not images.floats
-                or cached.failure_f is not failures.floats):  # fmt: skip
+                or cached.failure_f is not failures.floats or cached.scan_f is not scans.floats):  # fmt: skip
             cached = self._kernel_rows = LogRows(decisions.floats, decisions.ints, images.floats, images.ints,
-                                                 failures.floats, failures.ints, self.counts)  # fmt: skip
+                                                 failures.floats, failures.ints, scans.floats, scans.ints,
+                                                 self.counts)  # fmt: skip
         return cached
 
     # ------------------------------------------------------------------ appending

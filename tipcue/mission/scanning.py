@@ -20,7 +20,6 @@ from scipy.spatial import cKDTree
 
 from tipcue.checks import check_real
 from tipcue.orbit.constants import R_EARTH_M
-from tipcue.orbit.frames import central_angle_rad
 
 from .geometry import chord_from_central_angle, ground_radius_to_central_angle_rad
 
@@ -120,17 +119,53 @@ def scanned_targets_unchecked(u_ecef, appear_time_s, r_sat_ecef_m, t_s, central_
     # the squared chord of unit vectors and of the exact angle is ~1e-15); a chord 1e-9 outside it
     # bounds the candidates. Pairs in between (about none) take the exact great-circle test.
     chord = float(chord_from_central_angle(lam))
+    u = np.ascontiguousarray(u_ecef, dtype=float)
+    appear = np.ascontiguousarray(appear_time_s, dtype=float)
+    t = np.ascontiguousarray(t_s, dtype=float)
     if z_index is None:
-        sure, j, k = _scan_pairs(u_ecef, appear_time_s, p, t_s, chord * (1.0 - 1e-9), chord * (1.0 + 1e-9), 0,
-                                 u_ecef.shape[0])  # fmt: skip
-    else:
-        zi = z_index
-        sure, j, k = _scan_pairs_in_band(zi.u, zi.appear_time_s, p, t_s, chord * (1.0 - 1e-9), chord * (1.0 + 1e-9),
-                                         zi.lon, zi.band_start, zi.order)  # fmt: skip
-    if j.size == 0:
+        sure, j, k = _scan_pairs(u, appear, p, t, chord * (1.0 - 1e-9), chord * (1.0 + 1e-9), 0, u.shape[0])
+        return _decided(sure, j, k, u, appear, p, t, lam)
+    zi = z_index
+    return scanned_in_band(zi.u, zi.appear_time_s, zi.lon, zi.band_start, zi.order, u, appear, p, t,
+                           chord * (1.0 - 1e-9), chord * (1.0 + 1e-9), lam)  # fmt: skip
+
+
+@numba.njit(cache=True, nogil=True)
+def scanned_in_band(z_u, z_appear, z_lon, z_band_start, z_order, u, appear, p, t, chord_in, chord_out, lam):
+    """The targets a scan reveals (ascending), compiled: :func:`scanned_targets_unchecked` with a
+    :class:`ZIndex` (its arrays ``z_*``), given the unit vectors ``p [K, 3]`` of the sub-satellite
+    points at the scanned instants ``t [K]``, the radius ``lam`` [rad] and the chords that decide a
+    pair at once (``chord_in``) or bound the candidates (``chord_out``). The env's compiled scan
+    completion (:func:`tipcue.env._instants.complete_scans`) and the Python path both call it."""
+    sure, maybe_j, maybe_k = _scan_pairs_in_band(z_u, z_appear, p, t, chord_in, chord_out, z_lon, z_band_start, z_order)
+    return _decided(sure, maybe_j, maybe_k, u, appear, p, t, lam)
+
+
+@numba.njit(cache=True, nogil=True)
+def _decided(sure, maybe_j, maybe_k, u, appear, p, t, lam):
+    """The revealed targets, ascending and unique: ``sure`` (ascending) and the targets of the
+    undecided pairs ``(maybe_j, maybe_k)`` whose exact central angle (:func:`_central_angle`) is at
+    most ``lam``, appeared by their instant."""
+    if maybe_j.size == 0:
         return sure
-    seen = (central_angle_rad(u_ecef[j], p[k]) <= lam) & (appear_time_s[j] <= t_s[k])
-    return np.union1d(sure, j[seen]).astype(np.intp)
+    extra = np.empty(maybe_j.size, dtype=np.intp)
+    m = 0
+    for i in range(maybe_j.size):
+        j, k = maybe_j[i], maybe_k[i]
+        if appear[j] <= t[k] and _central_angle(u, j, p, k) <= lam:
+            extra[m] = j
+            m += 1
+    return np.unique(np.concatenate((sure, extra[:m])))
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _central_angle(u, j, p, k):
+    """The angle [rad] between ``u[j]`` and ``p[k]``: ``atan2(|a x b|, a . b)``, accurate near 0 and
+    pi (:func:`tipcue.orbit.frames.central_angle_rad`, one pair)."""
+    a0, a1, a2 = u[j, 0], u[j, 1], u[j, 2]
+    b0, b1, b2 = p[k, 0], p[k, 1], p[k, 2]
+    c0, c1, c2 = a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
+    return math.atan2(math.sqrt(c0 * c0 + c1 * c1 + c2 * c2), a0 * b0 + a1 * b1 + a2 * b2)
 
 
 @numba.njit(cache=True, nogil=True)

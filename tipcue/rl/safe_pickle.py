@@ -32,7 +32,7 @@ _TIPCUE_CLASSES = {
     "tipcue.attitude.shards": ("ShardPlan",),
     "tipcue.attitude.sim": ("AttitudeSim",),
     # (the *Rows records: the engine's named records of the objects' own arrays, tipcue.env._instants)
-    "tipcue.env._instants": ("EpisodeRows", "EnvRows"),
+    "tipcue.env._instants": ("EpisodeRows", "EnvRows", "ScanRows"),
     "tipcue.env.actions": ("ActionTable", "ActionRows", "ScanPhases"),
     "tipcue.env.config": ("EnvConfig",),
     "tipcue.env.core": ("TipCueSimulation",),
@@ -44,7 +44,6 @@ _TIPCUE_CLASSES = {
     "tipcue.mission.access": ("AccessWindows",),
     "tipcue.mission.comm": ("CommConfig", "Knowledge", "KnowledgeRows"),
     "tipcue.mission.ledger": ("RewardLedger", "LedgerRows"),
-    "tipcue.mission.scanning": ("ZIndex",),
     "tipcue.mission.scenario": ("EpisodeContext",),
     "tipcue.mission.targets": ("Targets",),
     "tipcue.mission.upcoming": ("UpcomingTargets", "UpcomingRows"),
