@@ -69,5 +69,5 @@ def test_every_named_policy_keeps_to_the_mask(name, random_reward):
 
 def test_the_named_list_includes_every_shipped_policy():
     shipped = shipped_policies()
-    assert {"ring6", "ring12", "string3", "string6"} <= set(shipped)
+    assert {"ring6", "ring12", "string3", "string6", "general"} <= set(shipped)
     assert set(shipped) <= set(available_policies())
