@@ -19,6 +19,10 @@ import pytest
 REPO = Path(__file__).resolve().parents[1]
 README = REPO / "README.md"
 CARDS = sorted((REPO / "tipcue/policies/trained").glob("*.md"))
+# A specialist's card: trained on one constellation ("| env trained on | ring, S = 6, ..."); the
+# others (the generalist's: a mixture) give one evaluation per constellation instead.
+SPECIALISTS = [c for c in CARDS if re.search(r"^\| env trained on \| (ring|string), S = \d+,", c.read_text(), re.M)]
+GENERALISTS = [c for c in CARDS if c not in SPECIALISTS]
 DOC_PAGES = [README, *sorted((REPO / "docs").glob("*.md"))]
 
 
@@ -100,15 +104,52 @@ def readme_policy_table() -> dict[str, dict]:
 
 def test_readme_policy_table_is_the_model_cards():
     table = readme_policy_table()
-    assert sorted(table) == sorted(c.stem for c in CARDS), "the README's table and the shipped cards differ"
-    for card in CARDS:
+    assert sorted(table) == sorted(c.stem for c in SPECIALISTS), "the README's table and the specialists' cards differ"
+    for card in SPECIALISTS:
         assert table[card.stem] == card_figures(card), f"README row of {card.stem} differs from {card.name}"
+
+
+def generalist_card_rows(card: Path) -> dict[str, list[str]]:
+    """A generalist's card's evaluation table: constellation -> its cells (the policy's mean ± std,
+    share of greedy, paired difference, better, the specialist's share, the difference to it, better)."""
+    text = card.read_text()
+    heading = re.search(r"^## Evaluation \((\d+) held-out [^)]*per constellation", text, re.M)
+    assert heading, f"{card.name}: no '## Evaluation (N held-out ... per constellation ...' heading"
+    after = text[heading.end():].splitlines()
+    first = next(i for i, line in enumerate(after) if line.startswith("|"))
+    rows = []
+    for line in after[first + 2:]:  # the first table after the heading, past its header
+        if not line.startswith("|"):
+            break
+        rows.append(_cells(line))
+    return {r[0]: r[1:] for r in rows}
+
+
+def test_readme_generalist_table_is_its_card():
+    """The README's table of each generalist (its heading row names it) gives its card's figures."""
+    assert GENERALISTS, "no generalist card shipped"
+    lines = README.read_text().splitlines()
+    for card in GENERALISTS:
+        name = card.stem
+        start = next(i for i, line in enumerate(lines) if line.startswith(f"| constellation | `{name}`: share of greedy |"))
+        rows = {}
+        for row in lines[start + 2:]:
+            if not row.startswith("|"):
+                break
+            cells = _cells(row)
+            rows[cells[0]] = cells[1:]
+        card_rows = generalist_card_rows(card)
+        assert sorted(rows) == sorted(card_rows), f"README's {name} table and its card name different constellations"
+        for constellation, (_, share, diff, better, specialist, vs, vs_better) in card_rows.items():
+            want = [share, f"{diff}, better {better}", specialist, f"{vs.split(' (')[0]}, better {vs_better}"]
+            got = rows[constellation]
+            assert got == want, f"README's {name} row {constellation} differs from {card.name}: {got} != {want}"
 
 
 def test_readme_policy_shares_are_the_model_cards():
     """Each 'X %' the README's prose attaches to a shipped policy's name is that policy's share of
     greedy on its card (a name, then no digit, then the figure)."""
-    shares = {card.stem: card_figures(card)["share of greedy"] for card in CARDS}
+    shares = {card.stem: card_figures(card)["share of greedy"] for card in SPECIALISTS}
     names = "|".join(re.escape(n) for n in sorted(shares, key=len, reverse=True))
     mentions = re.findall(rf"`({names})`[^`\d\n|]{{0,40}}?(\d{{2,3}}\.\d) ?%", README.read_text())
     assert len(mentions) >= 4, "the Status paragraph should quote the paper policies' shares"
