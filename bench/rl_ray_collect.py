@@ -13,6 +13,11 @@ the same run. Prints one JSON line per case; needs ray (``pip install "tipcue[ra
     python bench/rl_ray_collect.py                                  # local Ray, 2 collectors, toy env
     python bench/rl_ray_collect.py --env tipcue --local-nodes 2 --compare-local
     python bench/rl_ray_collect.py --address auto --collectors 30 --env tipcue
+    python bench/rl_ray_collect.py --env tipcue --sats 1000 --rate 10000 --orbits 0.2 \
+        --env-option physics_threads=1 --compare-local              # a 1,000-satellite Walker shell
+
+``--sats`` above 100 plays a Walker-delta shell (550 km, 53 deg, planes of up to 40 satellites, as
+``bench/scale.py``); ``--env-option`` sets any other ``EnvConfig`` field of the tipcue env.
 
 On a cluster the same thing from the training script::
 
@@ -39,7 +44,21 @@ def run_case(a, backend: str) -> dict:
     from tipcue.rl.ppo import PPOTrainer
 
     preset = "toy" if a.env == "toy" else "smoke"
-    extra = (dict(backend="ray", ray_address=a.address, ray_collectors=a.collectors,
+    env = {}
+    if a.env == "tipcue":
+        env = {k: v for k, v in (("n_satellites", a.sats), ("target_rate_per_hour", a.rate), ("episode_orbits", a.orbits))
+               if v is not None}  # fmt: skip
+        options = dict(a.env_options)
+        if a.sats is not None and a.sats > 100:  # a Walker shell, as bench/scale.py plays
+            sys.path.insert(0, str(ROOT / "bench"))
+            from scale import walker_layout
+
+            planes, phasing = walker_layout(a.sats)
+            options = dict(constellation="walker", walker_planes=planes, walker_phasing=phasing, alt_km=550.0,
+                           inclination_deg=53.0) | options  # fmt: skip
+        if options:
+            env["env_options"] = options
+    extra = env | (dict(backend="ray", ray_address=a.address, ray_collectors=a.collectors,
                   ray_cpus_per_collector=a.cpus_per_collector, ray_memory_gb=0.5)
              if backend == "ray" else dict(backend="local", workers=a.collectors))
     with tempfile.TemporaryDirectory() as run_dir:
@@ -59,6 +78,7 @@ def run_case(a, backend: str) -> dict:
     nodes = summary["collector_nodes"]
     return {
         "case": "ray_collect" if backend == "ray" else "local_workers", "env": a.env,
+        "n_satellites": cfg.n_satellites if a.env == "tipcue" else None,
         "collectors": a.collectors, "nodes": len(set(nodes)) if nodes else 1,
         "batches": c["iteration"], "frames": c["frames"], "decisions": c["decisions"],
         "wall_s": round(wall, 2), "decisions_per_s": round(c["decisions"] / wall, 1),
@@ -70,6 +90,8 @@ def run_case(a, backend: str) -> dict:
 
 
 def main() -> int:
+    from tipcue.argtypes import key_value
+
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--address", default=None, help="Ray address; default: start a local Ray")
     p.add_argument("--local-nodes", type=int, default=0,
@@ -79,6 +101,11 @@ def main() -> int:
     p.add_argument("--env", default="toy", choices=["toy", "tipcue"])
     p.add_argument("--frames-per-batch", type=int, default=1024)
     p.add_argument("--batches", type=int, default=6)
+    p.add_argument("--sats", type=int, default=None, help="--env tipcue: satellites (default: the smoke preset's)")
+    p.add_argument("--rate", type=float, default=None, help="--env tipcue: targets/h (default: the smoke preset's)")
+    p.add_argument("--orbits", type=float, default=None, help="--env tipcue: episode length in orbits")
+    p.add_argument("--env-option", dest="env_options", action="append", type=key_value, default=[],
+                   metavar="KEY=VALUE", help="--env tipcue: any EnvConfig field (repeatable)")
     p.add_argument("--compare-local", action="store_true", help="also run --workers COLLECTORS locally")
     a = p.parse_args()
     try:

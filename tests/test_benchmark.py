@@ -196,3 +196,44 @@ def test_report_writes_tables_figures_and_claims(tmp_path):
     md.write_text(text.replace("(notes written here are kept when the page is regenerated)", "MY NOTES"))
     text = write_markdown(report, md, "tipcue bench --quick", 12.0).read_text()
     assert "MY NOTES" in text and np.char.count(text, "MY NOTES") == 1
+
+
+def test_policy_vs_heuristics_takes_the_better_heuristic_per_cell_on_common_seeds(tmp_path):
+    """bench/policy_vs_heuristics.py against sums written out here: per cell the better heuristic's
+    mean over the seeds every policy played, the summed share, the cells at or above it."""
+    import importlib.util
+    from pathlib import Path
+
+    spec = importlib.util.spec_from_file_location(
+        "policy_vs_heuristics", Path(__file__).resolve().parents[1] / "bench" / "policy_vs_heuristics.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    rows = []
+    def add(policy, constellation, s, seed, reward):
+        rows.append(dict(policy=policy, constellation=constellation, n_satellites=str(s), rate="500.0", comm="free",
+                         seed=str(seed), total_reward=str(reward)))
+    # ring-6: greedy better (means 100, 90); the policy 110 -> 110 %; seed 2 only the policy played: not counted
+    for seed, (p, g, w) in enumerate([(100, 90, 80), (120, 110, 100)]):
+        add("pol", "ring", 6, seed, p), add("greedy", "ring", 6, seed, g), add("swf", "ring", 6, seed, w)
+    add("pol", "ring", 6, 2, 10_000)
+    # string-3: swf better (40 against 30); the policy 36 -> 90 %
+    add("pol", "string", 3, 0, 36), add("greedy", "string", 3, 0, 30), add("swf", "string", 3, 0, 40)
+    path = tmp_path / "results.csv"
+    with open(path, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    out = tmp_path / "cells.json"
+    assert mod.main([str(path), "--policy", "pol", "--heuristics", "greedy", "swf", "--out", str(out)]) == 0
+    import json
+
+    got = json.loads(out.read_text())
+    by = {(c["constellation"], c["n_satellites"]): c for c in got["cells"]}
+    assert by["ring", 6]["seeds"] == [0, 1] and by["ring", 6]["best_heuristic"] == "greedy"
+    assert math.isclose(by["ring", 6]["share_pct"], 100 * 110 / 100)
+    assert by["string", 3]["best_heuristic"] == "swf" and math.isclose(by["string", 3]["share_pct"], 90.0)
+    assert got["summary"]["cells"] == 2 and got["summary"]["cells_at_or_above"] == 1
+    assert math.isclose(got["summary"]["summed_share_pct"], 100 * (110 + 36) / (100 + 40))
+    assert got["summary"]["lowest_cell"]["constellation"] == "string"
+    with pytest.raises(SystemExit):
+        mod.main([str(path), "--policy", "nobody"])
