@@ -479,3 +479,27 @@ def test_upcoming_lists_against_a_plain_loop():
     t += 50.0
     for r in range(n_sat):
         assert loaded.rows(r, t).tolist() == up.rows(r, t).tolist() == expected(r, t)
+
+
+def test_blocks_sorted_on_their_own_are_the_whole_sort(case, geometric, monkeypatch):
+    """Each block sorts its own rows (AccessWindows._from_sorted_blocks): the same arrays, bit for
+    bit, as AccessWindows.from_rows sorting all the rows at once, given them in a shuffled order."""
+    from tipcue.mission import access
+
+    eph, u, t1 = case
+    monkeypatch.setattr(access, "_SATS_PER_BLOCK", 2)
+    blocked = mission.compute_access_windows(eph, THETA0, u, t_start_s=T_START, t_end_s=t1)
+    assert blocked.n_windows > 0
+    shuffle = np.random.default_rng(0).permutation(blocked.n_windows)
+    whole = mission.AccessWindows.from_rows(
+        blocked.n_satellites, blocked.n_targets, blocked.t_start_s, blocked.t_end_s, blocked.min_elevation_rad,
+        *(getattr(blocked, c)[shuffle] for c in ("sat", "target", "t_open_s", "t_close_s", "open_clipped",
+                                                  "close_clipped")))  # fmt: skip
+    for name in ("sat", "target", "t_open_s", "t_close_s", "open_clipped", "close_clipped", "sat_offsets",
+                 "pair_order", "pair_key", "pair_close_s"):
+        np.testing.assert_array_equal(getattr(blocked, name), getattr(whole, name), err_msg=name)
+    with pytest.raises(ValueError, match="ascending, disjoint"):
+        part = tuple(getattr(blocked, c) for c in ("sat", "target", "t_open_s", "t_close_s", "open_clipped",
+                                                   "close_clipped")) + (blocked.pair_order,)  # fmt: skip
+        mission.AccessWindows._from_sorted_blocks(blocked.n_satellites, blocked.n_targets, blocked.t_start_s,
+                                                  blocked.t_end_s, blocked.min_elevation_rad, [part, part])  # fmt: skip

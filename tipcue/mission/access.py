@@ -99,6 +99,31 @@ _GRAZING_MARGIN_M = 5.0
 
 
 # ----------------------------------------------------------------------------- the result
+def _check_rows(cols, n_satellites: int, n_targets: int) -> None:
+    """Window rows ``(sat, target, t_open_s, t_close_s, open_clipped, close_clipped)``: 1-D, of one
+    length, integer indices in range, every window opening no later than it closes."""
+    sat, target = cols[0], cols[1]
+    if any(c.shape != (sat.size,) for c in cols):
+        raise ValueError(f"window rows must be 1-D arrays of one length, got shapes {[c.shape for c in cols]}")
+    if sat.size and not (np.issubdtype(sat.dtype, np.integer) and np.issubdtype(target.dtype, np.integer)):
+        raise ValueError("sat and target must be integer arrays")
+    if sat.size and (sat.min() < 0 or sat.max() >= n_satellites or target.min() < 0 or target.max() >= n_targets):
+        raise ValueError(f"sat must be in [0, {n_satellites - 1}] and target in [0, {n_targets - 1}]")
+    if not np.all(cols[2] <= cols[3]):
+        raise ValueError("every window needs t_open_s <= t_close_s")
+
+
+def _row_order(sat, target, t_open_s, t_end_s: float) -> np.ndarray:
+    """The windows' order: by (sat, open time) as one float key (open times span < t_end_s + 1 s;
+    its rounding is far below any time resolution here), then the target index for exact ties."""
+    return np.lexsort((target, sat * (abs(float(t_end_s)) + 1.0) + t_open_s))
+
+
+def _pair_order(sat, target, n_targets: int) -> np.ndarray:
+    """Rows in :func:`_row_order` by (sat, target) pair, then open time (a stable sort by pair)."""
+    return np.argsort(sat.astype(np.int64) * n_targets + target, kind="stable").astype(np.intp)
+
+
 @dataclasses.dataclass(frozen=True, eq=False, repr=False)
 class AccessWindows:
     """Access windows of S satellites to T targets, one row per window (arrays of shape [W]).
@@ -173,24 +198,37 @@ class AccessWindows:
             close_clipped = np.zeros(sat.shape, dtype=bool)
         cols = [sat, target, np.asarray(t_open_s, dtype=float), np.asarray(t_close_s, dtype=float),
                 np.asarray(open_clipped, dtype=bool), np.asarray(close_clipped, dtype=bool)]
-        if any(c.shape != (sat.size,) for c in cols):
-            raise ValueError(f"window rows must be 1-D arrays of one length, got shapes {[c.shape for c in cols]}")
-        if sat.size and not (np.issubdtype(sat.dtype, np.integer) and np.issubdtype(target.dtype, np.integer)):
-            raise ValueError("sat and target must be integer arrays")
-        if sat.size and (sat.min() < 0 or sat.max() >= n_satellites or target.min() < 0 or target.max() >= n_targets):
-            raise ValueError(f"sat must be in [0, {n_satellites - 1}] and target in [0, {n_targets - 1}]")
-        if not np.all(cols[2] <= cols[3]):
-            raise ValueError("every window needs t_open_s <= t_close_s")
+        _check_rows(cols, n_satellites, n_targets)
         cols[0] = sat.astype(np.intp)
         cols[1] = target.astype(np.intp)
-        # (sat, open time) as one float key (open times span < t_end_s + 1 s; its rounding is far
-        # below any time resolution here), then the target index for exact ties.
-        order = np.lexsort((cols[1], cols[0] * (abs(float(t_end_s)) + 1.0) + cols[2]))
-        sat, target, t_open_s, t_close_s, open_clipped, close_clipped = (np.ascontiguousarray(c[order]) for c in cols)
+        order = _row_order(cols[0], cols[1], cols[2], t_end_s)
+        sorted_cols = [np.ascontiguousarray(c[order]) for c in cols]
+        return cls._indexed(n_satellites, n_targets, t_start_s, t_end_s, min_elevation_rad, sorted_cols,
+                            _pair_order(sorted_cols[0], sorted_cols[1], n_targets))  # fmt: skip
+
+    @classmethod
+    def _from_sorted_blocks(cls, n_satellites, n_targets, t_start_s, t_end_s, min_elevation_rad, blocks):
+        """:meth:`from_rows` of rows that come in blocks of ascending, disjoint satellite ranges, each
+        block ``(sat, target, t_open_s, t_close_s, open_clipped, close_clipped, pair_order)`` already in
+        :func:`_row_order` with its own :func:`_pair_order`: both orders are satellite-major, so the
+        blocks' concatenation is the whole sort, bit for bit (each block sorted on its own thread by
+        :func:`compute_access_windows`, not 38 M rows at once)."""
+        cols = [np.concatenate([b[c] for b in blocks]) for c in range(6)]
+        _check_rows(cols, n_satellites, n_targets)
+        ranges = [(b[0][0], b[0][-1]) for b in blocks if b[0].size]
+        if any(last >= first for (_, last), (first, _) in zip(ranges, ranges[1:])):
+            raise ValueError("blocks must hold ascending, disjoint satellite ranges")
+        offsets = np.cumsum([0] + [b[0].size for b in blocks])
+        pair_order = np.concatenate([b[6] + offsets[i] for i, b in enumerate(blocks)]).astype(np.intp)
+        return cls._indexed(n_satellites, n_targets, t_start_s, t_end_s, min_elevation_rad, cols, pair_order)
+
+    @classmethod
+    def _indexed(cls, n_satellites, n_targets, t_start_s, t_end_s, min_elevation_rad, cols, pair_order):
+        """The windows of rows ``cols`` in :func:`_row_order` with their :func:`_pair_order`: the
+        indexes built, the arrays frozen."""
+        sat, target, t_open_s, t_close_s, open_clipped, close_clipped = cols
         sat_offsets = np.searchsorted(sat, np.arange(n_satellites + 1), side="left").astype(np.intp)
-        # Rows are in (sat, open time) order, so a stable sort by pair gives (sat, target, open time).
         pair_key_rows = sat.astype(np.int64) * n_targets + target
-        pair_order = np.argsort(pair_key_rows, kind="stable").astype(np.intp)
         arrays = dict(sat=sat, target=target, t_open_s=t_open_s, t_close_s=t_close_s, open_clipped=open_clipped,
                       close_clipped=close_clipped, sat_offsets=sat_offsets, pair_order=pair_order,
                       pair_key=pair_key_rows[pair_order], pair_close_s=t_close_s[pair_order])
@@ -636,9 +674,10 @@ def compute_access_windows(
     rho = lam_max + 1.1 * rate.max() * 0.5 * dt + 1e-3
     half_window_s = 1.5 * lam_max / rate.min() + 1.0
     traj = _Trajectories(ephemeris, theta0)
-    # 2-5 by blocks of satellites: each pass is found and refined on its own, and from_rows sorts the
-    # rows, so the blocks only bound the memory of the passes in work (at 10,000 satellites and
-    # 160,000 targets, 38 M windows: all at once peaked at 17.6 GB).
+    # 2-6 by blocks of satellites: each pass is found and refined on its own, and the windows' order
+    # is satellite-major, so each block sorts its own rows and their concatenation is the whole
+    # order; the blocks bound the memory of the passes in work (at 10,000 satellites and 160,000
+    # targets, 38 M windows: all at once peaked at 17.6 GB) and the sorts run on the blocks' threads.
     def block(b0):
         b1 = min(n_sat, b0 + _SATS_PER_BLOCK)
         return _block_windows(traj, t_samp, r_samp[:, b0:b1], v_samp[:, b0:b1], b0, u, lower, rho, t1, el_min,
@@ -653,8 +692,7 @@ def compute_access_windows(
         parts = [part for part in map(block, starts) if part is not None]
     if not parts:
         return empty()
-    s, j, t_open, t_close, open_clipped, close_clipped = (np.concatenate(c) for c in zip(*parts))
-    return AccessWindows.from_rows(n_sat, n_tgt, t0, t1, el_min, s, j, t_open, t_close, open_clipped, close_clipped)
+    return AccessWindows._from_sorted_blocks(n_sat, n_tgt, t0, t1, el_min, parts)
 
 
 #: Satellites per block of :func:`compute_access_windows` (its passes in work at once).
@@ -670,9 +708,9 @@ def _block_threads() -> int:
 
 
 def _block_windows(traj, t_samp, r_samp, v_samp, first_sat, u, lower, rho, t1, el_min, sin_el, half_window_s, tol):
-    """Steps 2-5 of :func:`compute_access_windows` for the satellites ``first_sat ..`` whose samples
+    """Steps 2-6 of :func:`compute_access_windows` for the satellites ``first_sat ..`` whose samples
     are ``r_samp`` / ``v_samp [K, B, 3]``: ``(sat, target, t_open, t_close, open_clipped,
-    close_clipped)`` of their windows, or None."""
+    close_clipped, pair_order)`` of their windows in :func:`_row_order`, or None."""
     # 2. The KD-tree join.
     s, j, k = _candidate_passes(t_samp, r_samp, u, lower, rho)
     if s.size == 0:
@@ -731,4 +769,7 @@ def _block_windows(traj, t_samp, r_samp, v_samp, first_sat, u, lower, rho, t1, e
     # A window shorter than the tolerance could report open > close; t* is inside every window.
     t_open = np.minimum(t_open, t_star)
     t_close = np.maximum(t_close, t_star)
-    return s, j, t_open, t_close, open_clipped, close_clipped
+    # 6. The block's rows in the windows' order, with its pair order (on this block's thread).
+    order = _row_order(s, j, t_open, t1)
+    cols = [np.ascontiguousarray(c[order]) for c in (s, j, t_open, t_close, open_clipped, close_clipped)]
+    return (*cols, _pair_order(cols[0], cols[1], u.shape[0]))
