@@ -46,6 +46,7 @@ nav:
       - ring12: policies/ring12.md
       - string3: policies/string3.md
       - string6: policies/string6.md
+      - general: policies/general.md
   - Training scripts: train.md
   - API reference:
       - api/index.md
