@@ -50,8 +50,7 @@ def run_case(a, backend: str) -> dict:
                if v is not None}  # fmt: skip
         options = dict(a.env_options)
         if a.sats is not None and a.sats > 100:  # a Walker shell, as bench/scale.py plays
-            sys.path.insert(0, str(ROOT / "bench"))
-            from scale import walker_layout
+            from scale import walker_layout  # bench/ is the script's own directory, on sys.path
 
             planes, phasing = walker_layout(a.sats)
             options = dict(constellation="walker", walker_planes=planes, walker_phasing=phasing, alt_km=550.0,

@@ -476,7 +476,6 @@ class TipCueSimulation:
             for s in done.tolist():
                 self._complete_scan(s)
             self._end_action(done)
-            flags[done] = flags[done] & ~np.uint8(SCAN_ENDS)
         stop = self._clock_events()
         if self.frame_period_k and self.k % self.frame_period_k == 0:
             self.on_frame()
