@@ -14,9 +14,9 @@ action table (:data:`tipcue.env.actions.ActionRows`), the reward ledger
 (:data:`tipcue.mission.upcoming.UpcomingRows`), the event log's buffers and fill counts
 (:data:`tipcue.env.events.LogRows`), the attitude loop (:data:`tipcue.attitude._kernels.AttitudeLoop`)
 and the loop's scratch space (:data:`LoopScratch`). The kernels write those arrays and counts in
-place: nothing is copied back after a call. (NamedTuples of arrays, not jitclasses or structrefs:
-numba passes them as plain tuples, with no boxing cost beyond the arrays', they pickle and they
-need no compiled class; each object keeps its arrays and hands out a record of them.)
+place: nothing is copied back after a call. (NamedTuples of arrays: they pickle and need no compiled
+class; each object keeps its arrays and hands out a record of them. The calls from Python pass the
+whole record in one compiled box, :func:`engine_box`, made again only when a record changes.)
 
 :func:`run_to_event` repeats: plan the advance (:func:`tipcue.env.actions._plan_advance`), step
 the attitude (:func:`tipcue.attitude._kernels.advance_loop`, MuJoCo's C ``mj_step`` inside),
@@ -44,9 +44,13 @@ from __future__ import annotations
 
 import collections
 import math
+from types import SimpleNamespace
 
 import numba
 import numpy as np
+from numba.core import types as numba_types
+from numba.experimental import structref
+from numba.extending import overload
 
 from ..attitude._kernels import MODE_NADIR, MODE_TARGET, N_REC, NEVER_STEP, O_ERR_NORM, O_SETTLED, R_ERR_NORM
 from ..attitude._kernels import AttitudeLoop, advance_loop, body_frames
@@ -126,11 +130,14 @@ EngineState = collections.namedtuple(
 ObserveRequest = collections.namedtuple("ObserveRequest", "observe obs mask")
 
 
-# The calls from Python pass the records as plain tuples (:func:`plain`), which numba's dispatcher
-# types in its C fast path; a namedtuple costs it about 0.2 us per array (2.5x), some 15 us per call
-# for the engine's 70 arrays. The entries below name them again inside the compiled code.
+# The calls from Python pass the whole state as one compiled box (:func:`engine_box`, a structref
+# holding the :data:`EngineState`), which numba's dispatcher types and unboxes in about 1 us
+# whatever the record holds; the 118 arrays and scalars of the records themselves, passed as tuples,
+# cost it about 0.1 us each, some 12 us per call (two calls per step: 25 % of the env's own time in a
+# Ring-6 episode's steps outside MuJoCo). The box is made once per change of a record (a buffer's
+# growth, a new episode) and holds the records' arrays themselves: the kernels write them in place.
 def plain(state: EngineState) -> tuple:
-    """``state`` as nested plain tuples, the form the compiled entries take (:func:`_named`)."""
+    """``state`` as nested plain tuples, the form :func:`engine_box` takes (:func:`_named`)."""
     ep = state.episode
     return (tuple(ep[:-2]) + (tuple(ep.sources), tuple(ep.scan)),) + tuple(tuple(record) for record in state[1:])
 
@@ -143,6 +150,50 @@ def _named(t):
                           ScanRows(*e[13]))  # fmt: skip
     return EngineState(episode, EnvRows(*t[1]), ActionRows(*t[2]), LedgerRows(*t[3]), KnowledgeRows(*t[4]),
                        UpcomingRows(*t[5]), LogRows(*t[6]), AttitudeLoop(*t[7]), LoopScratch(*t[8]))  # fmt: skip
+
+
+@structref.register
+class EngineBoxType(numba_types.StructRef):
+    """The compiled type of an :class:`EngineBox`: one field, ``state`` (an :data:`EngineState`)."""
+
+    def preprocess_fields(self, fields):
+        return tuple((name, numba_types.unliteral(typ)) for name, typ in fields)
+
+
+class EngineBox(structref.StructRefProxy):
+    """An :data:`EngineState` boxed for the compiled entries (:func:`engine_box`); opaque to Python."""
+
+
+structref.define_boxing(EngineBoxType, EngineBox)
+
+
+def _new_engine_box(state):
+    """``state`` boxed: compiled, an :class:`EngineBox` (the overload below); as Python
+    (``NUMBA_DISABLE_JIT=1``), a plain holder with the same ``state`` attribute."""
+    return SimpleNamespace(state=state)
+
+
+@overload(_new_engine_box)
+def _new_engine_box_impl(state):
+    box_type = EngineBoxType([("state", state)])
+
+    def impl(state):
+        box = structref.new(box_type)
+        box.state = state
+        return box
+
+    return impl
+
+
+@numba.njit(cache=True, nogil=True)
+def _engine_box_of(state_tuples):
+    return _new_engine_box(_named(state_tuples))
+
+
+def engine_box(state: EngineState) -> EngineBox:
+    """``state`` boxed for the compiled entries (:func:`run_to_event`, :func:`start_actions`,
+    :func:`broadcast`, :func:`observe_into`, :func:`complete_scan`): the same arrays, not copies."""
+    return _engine_box_of(plain(state))
 
 
 @numba.njit(cache=True, nogil=True)
@@ -219,9 +270,9 @@ def _take_images(t, state, rewards):
 
 
 @numba.njit(cache=True, nogil=True)
-def broadcast(t, k, state_tuples):
-    """:func:`_broadcast` from Python (``state_tuples``: :func:`plain`)."""
-    return _broadcast(t, k, _named(state_tuples))
+def broadcast(t, k, engine):
+    """:func:`_broadcast` from Python (``engine``: :func:`engine_box`)."""
+    return _broadcast(t, k, engine.state)
 
 
 @numba.njit(cache=True, nogil=True)
@@ -375,7 +426,7 @@ def links_at(link_plan, k, k_comm):
 
 
 @numba.njit(cache=True, nogil=True)
-def run_to_event(k, k_clock, k_att, loop_broadcasts, state_tuples, rewards, request_tuple):
+def run_to_event(k, k_clock, k_att, loop_broadcasts, engine, rewards, request_tuple):
     """Advance from instant ``k`` (handled; the attitude's step ``k_att``) and handle the instants
     reached until an event (see the module's docstring); returns ``(k, status)``.
 
@@ -385,8 +436,8 @@ def run_to_event(k, k_clock, k_att, loop_broadcasts, state_tuples, rewards, requ
     tuple) whose ``observe`` is true, a
     :data:`DECIDE` return has written the deciding satellites' rows of ``request.obs``,
     ``request.mask`` and ``env.obs_rows`` (:func:`observe_into`; Table 1 observations only) and
-    returns :data:`OBSERVED`. ``state_tuples`` is the :data:`EngineState` as :func:`plain` tuples."""
-    state = _named(state_tuples)
+    returns :data:`OBSERVED`. ``engine`` is the :data:`EngineState` boxed (:func:`engine_box`)."""
+    state = engine.state
     request = ObserveRequest(*request_tuple)
     ep, acts, env, kn, log, att, scratch = (state.episode, state.actions, state.env, state.knowledge, state.log,
                                             state.attitude, state.scratch)  # fmt: skip
@@ -475,9 +526,9 @@ def _observe_deciding(t, state, request):
 
 
 @numba.njit(cache=True, nogil=True)
-def observe_into(out, sats, t, state_tuples):
-    """:func:`_observe_into` from Python (``state_tuples``: :func:`plain`)."""
-    _observe_into(out, sats, t, _named(state_tuples))
+def observe_into(out, sats, t, engine):
+    """:func:`_observe_into` from Python (``engine``: :func:`engine_box`)."""
+    _observe_into(out, sats, t, engine.state)
 
 
 @numba.njit(cache=True, nogil=True)
@@ -515,14 +566,14 @@ def _observe_into(out, sats, t, state):
 
 
 @numba.njit(cache=True, nogil=True)
-def start_actions(sats, actions, k, state_tuples):
+def start_actions(sats, actions, k, engine):
     """Satellites ``sats [M]`` (ascending) start ``actions [M]`` (checked) at instant ``k``: a scan
     (action N) points at nadir; image action i its observed slot's target (the window of
     ``env.obs_rows[s, i]``, from its first instant after ``k``) or, for a padded slot (row -1), the
     masked action, logged as failed; each decision is logged. The log's buffers need room for ``M``
-    rows (decisions, failures); returns whether a pointing reference changed. ``state_tuples``: the
-    :data:`EngineState` as :func:`plain` tuples."""
-    state = _named(state_tuples)
+    rows (decisions, failures); returns whether a pointing reference changed. ``engine``: the
+    :data:`EngineState` boxed (:func:`engine_box`)."""
+    state = engine.state
     ep, acts, env, log, att = state.episode, state.actions, state.env, state.log, state.attitude
     src = ep.sources
     tc = ep.tc
@@ -593,9 +644,9 @@ def _complete_scans(t, state):
 
 
 @numba.njit(cache=True, nogil=True)
-def complete_scan(t, s, state_tuples):
-    """:func:`_complete_scan` from Python (``state_tuples``: :func:`plain`)."""
-    return _complete_scan(t, s, _named(state_tuples))
+def complete_scan(t, s, engine):
+    """:func:`_complete_scan` from Python (``engine``: :func:`engine_box`)."""
+    return _complete_scan(t, s, engine.state)
 
 
 @numba.njit(cache=True, nogil=True)

@@ -403,7 +403,7 @@ class TipCueSimulation:
         scratch = self._loop_scratch()
         scratch.attitude_status[0] = 0
         if observe_buffers is not None:
-            request = (True, *observe_buffers)  # an ObserveRequest, as a plain tuple (see _instants.plain)
+            request = (True, *observe_buffers)  # an ObserveRequest, as a plain tuple
         else:
             request = self.__dict__.get("_no_request")
             if request is None:  # placeholder buffers for the calls that do not observe
@@ -433,11 +433,11 @@ class TipCueSimulation:
             if self._finish_instant(scratch.flags):
                 return False
 
-    def _engine_state(self, log_room: int = 0, news_room: int = 0, attitude=None) -> tuple:
+    def _engine_state(self, log_room: int = 0, news_room: int = 0, attitude=None) -> _instants.EngineBox:
         """The engine's state now (:data:`tipcue.env._instants.EngineState`: each object's own record),
         with room for ``log_room`` more rows in each log table and ``news_room`` more news entries of
-        each kind, as the plain tuples the compiled entries take (:func:`_instants.plain`; made again
-        only when a record changed: a buffer's growth, a new episode)."""
+        each kind, boxed for the compiled entries (:func:`_instants.engine_box`; made again only when
+        a record changed: a buffer's growth, a new episode)."""
         kn, up = self.knowledge.kernel_rows(news_room), self.upcoming.kernel_rows()
         log = self.log.kernel_rows(log_room)
         att = attitude if attitude is not None else self.attitude.loop_state()
@@ -448,7 +448,7 @@ class TipCueSimulation:
                 self._episode_rows, self._env_rows, self.actions.kernel_rows(), self.ledger.kernel_rows(), kn, up,
                 log, att, self._loop_scratch(),
             )  # fmt: skip
-            cached = self._state = (state, _instants.plain(state))
+            cached = self._state = (state, _instants.engine_box(state))
         return cached[1]
 
     def _loop_scratch(self) -> _instants.LoopScratch:
