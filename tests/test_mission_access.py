@@ -406,18 +406,25 @@ def _random_windows(rng, n_sat, n_tgt, n_rows):
                                            pick(t_close), np.zeros(len(keep), bool), np.zeros(len(keep), bool))
 
 
-def test_upcoming_lists_against_a_plain_loop():
+@pytest.mark.parametrize("row_of_dtype", [np.int16, np.int32])
+def test_upcoming_lists_against_a_plain_loop(row_of_dtype, monkeypatch):
     """Random adds, removes (one target and several), broadcasts' news and reads as time goes on,
-    against lists kept by a plain loop over the window rows; the lists grow past their initial
-    capacity; a state saved before the flat lists (one array per satellite) loads and reads the same."""
+    against lists kept by a plain loop over the window rows, with ``row_of`` as int16 (the default
+    while one satellite's windows fit) and int32; the lists grow past their initial capacity; a
+    pickled copy, and a state pickled when ``row_of`` held the rows themselves, go on the same."""
     import pickle
 
+    from tipcue.mission import upcoming
     from tipcue.mission.upcoming import UpcomingTargets
 
     rng = np.random.default_rng(5)
     n_sat, n_tgt = 3, 300
     w = _random_windows(rng, n_sat, n_tgt, 3000)
+    assert upcoming.row_of_dtype(int(np.diff(w.sat_offsets).max())) == np.int16  # the default here
+    assert upcoming.row_of_dtype(32767) == np.int16 and upcoming.row_of_dtype(32768) == np.int32
+    monkeypatch.setattr(upcoming, "row_of_dtype", lambda most_rows: row_of_dtype)
     up = UpcomingTargets(w)
+    assert up._row_of.dtype == row_of_dtype and w.sat_offsets[1] > 0  # places differ from rows past satellite 0
     listed = [set() for _ in range(n_sat)]  # the reference: targets in each list
     pair_rows = {}
     for r in range(w.n_windows):
@@ -474,11 +481,21 @@ def test_upcoming_lists_against_a_plain_loop():
                 want = expected(r, t)
                 assert counts[i] == len(want) and first[i].tolist() == (want + [-1] * 5)[:5]
     assert up._rows.shape[1] > 64  # grown
-    # A copy goes on as the original does.
+    # A copy goes on as the original does; so does a state from before row_of held places (the rows).
     loaded = pickle.loads(pickle.dumps(up))
+    state = up.__getstate__()
+    del state["_row_of_places"]
+    held = state["_row_of"] >= 0
+    state["_row_of"] = np.where(held, state["_row_of"] + w.sat_offsets[:-1, None], -1).astype(np.int32)
+    old = UpcomingTargets.__new__(UpcomingTargets)
+    old.__setstate__(pickle.loads(pickle.dumps(state)))
     t += 50.0
+    j = int(np.flatnonzero(held[1])[0])  # a held target of satellite 1 leaves, in both
+    for lists in (up, loaded, old):
+        lists.remove(1, j)
+    listed[1].discard(j)
     for r in range(n_sat):
-        assert loaded.rows(r, t).tolist() == up.rows(r, t).tolist() == expected(r, t)
+        assert old.rows(r, t).tolist() == loaded.rows(r, t).tolist() == up.rows(r, t).tolist() == expected(r, t)
 
 
 def test_blocks_sorted_on_their_own_are_the_whole_sort(case, geometric, monkeypatch):

@@ -10,7 +10,10 @@ The lists are flat arrays updated by compiled kernels (the event loop's per-imag
 per-broadcast calls): ``rows [S, capacity]`` of which row ``s`` holds satellite s's list in its
 first ``n[s]`` entries (ascending), ``row_of [S, T]`` (the row of target j in s's list, -1: none;
 a removal finds its place by binary search) and the earliest close time of each list (nothing
-moves on before it). The capacity grows as lists do.
+moves on before it). The capacity grows as lists do. ``row_of`` holds a row as its place among
+the satellite's own windows (``row - sat_offsets[s]``, below the most windows of one satellite), so
+int16 where that fits: it is the largest of the env's dense satellite x target arrays (at 10,000
+satellites and 159,000 targets, 3.2 GB as int16, 6.4 GB as int32).
 """
 
 from __future__ import annotations
@@ -25,11 +28,15 @@ from .access import AccessWindows, next_window_row
 _INITIAL_CAPACITY = 64
 
 #: The upcoming lists as the compiled kernels take them (:meth:`UpcomingTargets.kernel_rows`): the
-#: lists ``rows [S, capacity]``, their lengths ``n [S]``, ``row_of [S, T]``, each list's least close
-#: time ``next_close_s [S]``, and the windows' lookup (:class:`AccessWindows`' arrays and ``n_targets``).
+#: lists ``rows [S, capacity]``, their lengths ``n [S]``, ``row_of [S, T]`` (int16 or int32: a row's
+#: place among its satellite's windows, :func:`_held_row`), each list's least close time
+#: ``next_close_s [S]``, and the windows' lookup (:class:`AccessWindows`' arrays, ``n_targets``, the
+#: longest a list can be ``most_rows``, each satellite's first row ``sat_offsets [S + 1]``).
 UpcomingRows = collections.namedtuple(
     "UpcomingRows",
-    "rows n row_of next_close_s window_target window_t_close_s pair_key pair_close_s pair_order n_targets most_rows",
+    "rows n row_of next_close_s window_target window_t_close_s pair_key pair_close_s pair_order n_targets most_rows "
+    "sat_offsets",
+    defaults=(None,),  # a record pickled before sat_offsets (UpcomingTargets.__setstate__ makes it again)
 )
 
 
@@ -47,14 +54,25 @@ class UpcomingTargets:
         self._n = np.zeros(n_sat, dtype=np.intp)
         # Earliest close time of each satellite's held windows: nothing to move on before it.
         self._next_close_s = np.full(n_sat, np.inf)
-        # row_of[s, j]: the row of target j in satellite s's list (-1: not in it).
-        self._row_of = np.full((n_sat, windows.n_targets), -1, dtype=np.int32)
         self.most_rows = _most_rows(windows)
+        # row_of[s, j]: the row of target j in satellite s's list, as its place among s's windows
+        # (-1: not in it); int16 when the most windows of one satellite fit.
+        self._row_of = np.full((n_sat, windows.n_targets), -1, dtype=row_of_dtype(self.most_rows))
+        self._row_of_places = True  # (a state pickled before held the rows themselves: __setstate__)
+
+    def __getstate__(self) -> dict:
+        return {k: v for k, v in self.__dict__.items() if k != "_kernel_rows"}  # a cache, made again
 
     def __setstate__(self, state: dict) -> None:
         self.__dict__.update(state)
         if "most_rows" not in state:  # pickled before the bound existed
             self.most_rows = _most_rows(self.windows)
+        if state["_row_of"].dtype == np.int32 and "_row_of_places" not in state:  # pickled holding the rows
+            rows = state["_row_of"]
+            places = rows - self.windows.sat_offsets[:-1, None]
+            self._row_of = np.where(rows >= 0, places, -1).astype(row_of_dtype(self.most_rows))
+        self._row_of_places = True
+        self._kernel_rows = None
 
     def _grow(self, need: int) -> None:
         """Room for ``need`` rows in every list (a kernel that found too little room changed nothing)."""
@@ -79,7 +97,7 @@ class UpcomingTargets:
             w = self.windows
             rows = self._kernel_rows = UpcomingRows(self._rows, self._n, self._row_of, self._next_close_s, w.target,
                                                     w.t_close_s, w.pair_key, w.pair_close_s, w.pair_order,
-                                                    w.n_targets, self.most_rows)  # fmt: skip
+                                                    w.n_targets, self.most_rows, w.sat_offsets)  # fmt: skip
         return rows
 
     def add(self, sat: int, targets: np.ndarray, t_s: float) -> None:
@@ -93,7 +111,7 @@ class UpcomingTargets:
     def remove(self, sat: int, targets) -> None:
         """Targets (an int or an array) that left K_sat \\ I_sat (imaged, by ``sat`` or as it heard)."""
         if isinstance(targets, (int, np.integer)):  # one image (the event loop's call)
-            if self._row_of[sat, targets] >= 0:
+            if self._row_of[sat, targets] >= 0:  # held (the place, not the row: test only its sign)
                 remove_held(self.kernel_rows(), int(sat), int(targets))
             return
         targets = np.asarray(targets, dtype=np.intp)
@@ -125,9 +143,29 @@ class UpcomingTargets:
         return self._rows[sat, : self._n[sat]].copy()
 
 
+def row_of_dtype(most_rows: int) -> type:
+    """``row_of``'s dtype for lists of at most ``most_rows`` rows: int16 when a place among one
+    satellite's windows fits, else int32."""
+    return np.int16 if most_rows <= np.iinfo(np.int16).max else np.int32
+
+
 # ----------------------------------------------------------------------------- compiled updates
 # Every kernel keeps the invariants: rows[s, :n[s]] ascending, row_of[s, j] the row of target j
-# there (-1: none), next_close[s] the least close time of those rows (inf when none).
+# there (-1: none; :func:`_held_row`, :func:`_hold`), next_close[s] the least close time of those
+# rows (inf when none).
+@numba.njit(cache=True, nogil=True)
+def _held_row(up, s, j):
+    """The window row of target ``j`` in s's list, -1: not in it."""
+    place = up.row_of[s, j]
+    return up.sat_offsets[s] + place if place >= 0 else -1
+
+
+@numba.njit(cache=True, nogil=True)
+def _hold(up, s, j, row):
+    """Target ``j`` is in s's list with window row ``row`` (-1: not in it)."""
+    up.row_of[s, j] = row - up.sat_offsets[s] if row >= 0 else -1
+
+
 @numba.njit(cache=True, nogil=True)
 def _least_close(rows, n, win_close, s):
     least = np.inf
@@ -155,8 +193,9 @@ def _merge_in(rows, s, m, new):
 @numba.njit(cache=True, nogil=True)
 def _add(up, s, targets, t_s):
     """Returns 0, or (changing nothing) the capacity the list needs first."""
-    rows, n, row_of, next_close, win_target, win_close, pair_key, pair_close, pair_order, n_targets, most_rows = up
-    need = min(n[s] + targets.size, most_rows)  # one row per target with a window: most_rows bounds a list
+    rows, n, next_close, win_close = up.rows, up.n, up.next_close_s, up.window_t_close_s
+    pair_key, pair_close, pair_order, n_targets = up.pair_key, up.pair_close_s, up.pair_order, up.n_targets
+    need = min(n[s] + targets.size, up.most_rows)  # one row per target with a window: most_rows bounds a list
     if need > rows.shape[1]:
         return need
     new = np.empty(targets.size, dtype=np.intp)
@@ -166,7 +205,7 @@ def _add(up, s, targets, t_s):
         if row >= 0:
             new[k] = row
             k += 1
-            row_of[s, targets[q]] = row
+            _hold(up, s, targets[q], row)
             next_close[s] = min(next_close[s], win_close[row])
     if k:  # new targets, so new rows: merged into the list
         _merge_in(rows, s, n[s], np.sort(new[:k]))
@@ -178,13 +217,13 @@ def _add(up, s, targets, t_s):
 def _remove(up, s, targets):
     """The held ones of ``targets`` leave s's list: one pass over the list (not one shift of it per
     target, as :func:`remove_held` does), the least close time looked up once."""
-    rows, n, row_of, next_close, win_target, win_close, pair_key, pair_close, pair_order, n_targets, _ = up
+    rows, n, next_close, win_close = up.rows, up.n, up.next_close_s, up.window_t_close_s
     gone = np.empty(targets.size, dtype=np.intp)
     m = 0
     for q in range(targets.size):
-        row = row_of[s, targets[q]]
+        row = _held_row(up, s, targets[q])
         if row >= 0:
-            row_of[s, targets[q]] = -1
+            _hold(up, s, targets[q], -1)
             gone[m] = row
             m += 1
     if m == 0:
@@ -210,9 +249,9 @@ def remove_held(up, s, target):
     """Held target ``target`` leaves s's list (compiled callers: ``up`` is
     :meth:`UpcomingTargets.kernel_rows`): its row is found by binary search (the list is sorted) and
     the least close time is looked up again only if that row held it."""
-    rows, n, row_of, next_close, win_close = up.rows, up.n, up.row_of, up.next_close_s, up.window_t_close_s
-    row = row_of[s, target]
-    row_of[s, target] = -1
+    rows, n, next_close, win_close = up.rows, up.n, up.next_close_s, up.window_t_close_s
+    row = _held_row(up, s, target)
+    _hold(up, s, target, -1)
     m = n[s]
     i = np.searchsorted(rows[s, :m], row)
     for q in range(i, m - 1):  # shift the tail left (in place: each entry moves to a read one)
@@ -225,7 +264,8 @@ def remove_held(up, s, target):
 @numba.njit(cache=True, nogil=True)
 def _move_on(up, s, t_s):
     """The targets whose held window closed by ``t_s`` move on to their next window (or leave)."""
-    rows, n, row_of, next_close, win_target, win_close, pair_key, pair_close, pair_order, n_targets, _ = up
+    rows, n, next_close, win_target, win_close = up.rows, up.n, up.next_close_s, up.window_target, up.window_t_close_s
+    pair_key, pair_close, pair_order, n_targets = up.pair_key, up.pair_close_s, up.pair_order, up.n_targets
     m = n[s]
     moved = np.empty(m, dtype=np.intp)
     n_moved = kept = 0
@@ -234,7 +274,7 @@ def _move_on(up, s, t_s):
         if win_close[row] <= t_s:
             target = win_target[row]
             nxt = next_window_row(pair_key, pair_close, pair_order, s * n_targets + target, t_s)
-            row_of[s, target] = nxt  # -1: no window left, it leaves the list
+            _hold(up, s, target, nxt)  # -1: no window left, it leaves the list
             if nxt >= 0:
                 moved[n_moved] = nxt
                 n_moved += 1
@@ -249,7 +289,7 @@ def _move_on(up, s, t_s):
 @numba.njit(cache=True, nogil=True)
 def _apply_news(up, imaged_offsets, imaged_targets, known_offsets, known_targets, t_s):
     """Returns 0, or (changing nothing) the capacity the lists need first."""
-    rows, n, row_of, next_close, win_target, win_close, pair_key, pair_close, pair_order, n_targets, most_rows = up
+    rows, n, most_rows = up.rows, up.n, up.most_rows
     need = 0
     for r in range(n.size):  # at most one row per target with a window: most_rows bounds every list
         need = max(need, min(n[r] + known_offsets[r + 1] - known_offsets[r], most_rows))
@@ -268,7 +308,7 @@ def _apply_news(up, imaged_offsets, imaged_targets, known_offsets, known_targets
 @numba.njit(cache=True, nogil=True)
 def first_rows_into(up, sats, t_s, out, counts):
     """:meth:`UpcomingTargets.first_rows` into ``out [M, n]`` and ``counts [M]`` (closed ones moved on)."""
-    rows, n, row_of, next_close, win_target, win_close, pair_key, pair_close, pair_order, n_targets, _ = up
+    rows, n, next_close = up.rows, up.n, up.next_close_s
     for i in range(sats.size):
         s = sats[i]
         if next_close[s] <= t_s:
