@@ -133,9 +133,10 @@ ObserveRequest = collections.namedtuple("ObserveRequest", "observe obs mask")
 # The calls from Python pass the whole state as one compiled box (:func:`engine_box`, a structref
 # holding the :data:`EngineState`), which numba's dispatcher types and unboxes in about 1 us
 # whatever the record holds; the 118 arrays and scalars of the records themselves, passed as tuples,
-# cost it about 0.1 us each, some 12 us per call (two calls per step: 25 % of the env's own time in a
-# Ring-6 episode's steps outside MuJoCo). The box is made once per change of a record (a buffer's
-# growth, a new episode) and holds the records' arrays themselves: the kernels write them in place.
+# cost it about 0.1 us each, some 12 us per call (two calls per step: about 0.2 s, a tenth, of the
+# ~2 s a greedy 15-orbit Ring-6 episode spends outside MuJoCo). The box is made once per change of a
+# record (a buffer's growth, a new episode) and holds the records' arrays themselves: the kernels
+# write them in place.
 def plain(state: EngineState) -> tuple:
     """``state`` as nested plain tuples, the form :func:`engine_box` takes (:func:`_named`)."""
     ep = state.episode
