@@ -82,6 +82,10 @@ class PPOConfig:
                                "policy's (tipcue/policies/trained/NAME.pt: the policy net only), fresh optimizer")
     # PPO with semi-MDP GAE
     lr: float = _f(1e-3, "Adam learning rate")
+    lr_final: float | None = _f(
+        None, "decay the learning rate linearly with the env steps collected, from --lr to this at "
+        "--total-frames (tipcue.rl.learner.learning_rate); none = --lr throughout"
+    )
     adam_eps: float = _f(1e-5, "Adam epsilon")
     gamma: float = _f(0.95, "discount rate per simulated second")
     lmbda: float = _f(0.95, "GAE lambda (per decision)")
@@ -133,6 +137,7 @@ FIELD_LIMITS: dict[str, Limits] = {
     "frames_per_batch": _INT_1,
     "total_frames": _INT_1,
     "lr": _POSITIVE,
+    "lr_final": _POSITIVE,
     "adam_eps": _POSITIVE,
     "gamma": Limits(0.0, 1.0, low_open=True),
     "lmbda": _UNIT,

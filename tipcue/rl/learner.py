@@ -23,7 +23,7 @@ from .gae import semi_mdp_gae
 from .loss import ppo_loss
 from .models import ActorCritic
 
-__all__ = ["PPOLearner", "share_rewards", "standardize_per_configuration"]
+__all__ = ["PPOLearner", "learning_rate", "share_rewards", "standardize_per_configuration"]
 
 
 def share_rewards(batch: TensorDictBase, sharing: float) -> TensorDictBase:
@@ -62,6 +62,21 @@ def standardize_per_configuration(advantage: torch.Tensor, configuration: torch.
         a = a - a.mean()
         out[rows] = a / (a.std() + 1e-8) if a.numel() > 1 else a
     return out
+
+
+def learning_rate(cfg: PPOConfig, frames: int) -> float:
+    """The Adam learning rate of the update on the batch that brought the run to ``frames`` env steps:
+    ``cfg.lr`` throughout, or with ``cfg.lr_final`` the straight line from ``cfg.lr`` (no steps) to
+    ``cfg.lr_final`` (``cfg.total_frames`` steps), ``lr + (lr_final - lr) * frames / total_frames``. A
+    run continued past ``total_frames`` stays at ``lr_final``; a run resumed with another
+    ``--total-frames`` follows the new line from where it stands (a step in the rate where the lines
+    differ). It depends on the counters alone, so a resumed update uses the rate the killed run would."""
+    if frames < 0:
+        raise ValueError(f"frames must be >= 0, got {frames}")
+    if cfg.lr_final is None:
+        return float(cfg.lr)
+    progress = min(1.0, frames / cfg.total_frames)
+    return float(cfg.lr + (cfg.lr_final - cfg.lr) * progress)
 
 
 class PPOLearner:
@@ -122,6 +137,11 @@ class PPOLearner:
             batch_size=(int(valid.sum()),),
         )
 
+    def set_learning_rate(self, lr: float) -> None:
+        """Every parameter group's Adam learning rate (:func:`learning_rate`)."""
+        for group in self.optimizer.param_groups:
+            group["lr"] = lr
+
     def update(self, table: TensorDict, value_only: bool = False) -> dict[str, float]:
         """PPO epochs on one decision table; returns metrics, ``{}`` when the table holds no valid
         decision (nothing was trained). ``value_only``: the epochs train the value net alone (the
@@ -165,6 +185,7 @@ class PPOLearner:
         var = tgt.var()
         metrics["ppo/explained_var"] = float(1 - (tgt - old_v).var() / var) if var > 0 else 0.0
         metrics["ppo/kl_coef"] = float(self.kl_coef)
+        metrics["ppo/lr"] = float(self.optimizer.param_groups[0]["lr"])
         metrics["ppo/epochs_done"] = float(len(kls))
         if value_only:
             metrics["ppo/value_only"] = 1.0

@@ -54,7 +54,7 @@ from . import resume as saved_state
 from .collectors import Collection, collector_layout, env_factory, env_options, open_collection, session_seed
 from .config import PPOConfig, config_to_dict
 from .envs import make_parallel_env
-from .learner import PPOLearner, share_rewards
+from .learner import PPOLearner, learning_rate, share_rewards
 from .logs import EpisodeTracker, collection_metrics, log_scalars, make_loggers, progress_bar, progress_postfix
 from .models import ActorCritic, DecidingActor
 from .process import configure_torch, torch_threads
@@ -167,11 +167,11 @@ class PPOTrainer:
     def _load(self, s: dict) -> None:
         self.model.load_state_dict(s["model"])
         self.optimizer.load_state_dict(s["optimizer"])
-        for group in self.optimizer.param_groups:  # allow a changed --lr on resume
-            group["lr"] = self.cfg.lr
         self.kl_coef = s["kl_coef"]
         ckpt.set_rng_state(s["rng"], self.generator)
         self.counters = dict(s["counters"])
+        # a changed --lr, --lr-final or --total-frames on resume applies (update() sets the rate again each time)
+        self.learner.set_learning_rate(learning_rate(self.cfg, self.counters["frames"]))
         self.sequencer.load_state_dict(s["sequencer"])
         self.tracker.load_state_dict(s["tracker"])
         self.pending_info = dict(s.get("pending_info") or {})
@@ -223,7 +223,9 @@ class PPOTrainer:
         return self.learner.advantages(table)
 
     def update(self, table: TensorDict) -> dict[str, float]:
-        """PPO epochs on one decision table (:meth:`tipcue.rl.learner.PPOLearner.update`); returns metrics."""
+        """PPO epochs on one decision table (:meth:`tipcue.rl.learner.PPOLearner.update`) at the
+        learning rate of the run's env steps so far (:func:`tipcue.rl.learner.learning_rate`); returns metrics."""
+        self.learner.set_learning_rate(learning_rate(self.cfg, self.counters["frames"]))
         metrics = self.learner.update(table, value_only=self.counters["updates"] < self.cfg.value_warmup_updates)
         if metrics:  # a table without a valid decision trains nothing
             self.counters["updates"] += 1
