@@ -17,6 +17,8 @@ checkpoint holds, the envs restore them instead of being seeded (an exact resume
 
 from __future__ import annotations
 
+import contextlib
+import os
 from typing import Any, Iterator
 
 from tensordict import TensorDictBase
@@ -187,6 +189,30 @@ def _in_process_collection(cfg: PPOConfig, actor, seed: int, env_states) -> Coll
     return Collection(col, in_process=True)
 
 
+#: The OpenMP setting the collector worker processes start with (unless the user's environment sets
+#: it): ``PASSIVE`` makes torch's libgomp threads sleep at once when a parallel region ends instead of
+#: spinning. With the default (spin, then sleep) the workers of a 2 x 4-env Ring-6 collection on 2
+#: cores spent their time in libgomp's wait around each policy forward (tanh, log_softmax of the
+#: deciding rows: py-spy, 2026-12-23) and collected 400 frames/s; PASSIVE: 1,700.
+WORKER_OMP_WAIT_POLICY = "PASSIVE"
+
+
+@contextlib.contextmanager
+def _worker_environment():
+    """The environment worker processes inherit while they start: ``OMP_WAIT_POLICY`` set to
+    :data:`WORKER_OMP_WAIT_POLICY` unless already set (libgomp reads it when a process loads it; this
+    process's own, loaded already, is not changed); the environment is restored after."""
+    key = "OMP_WAIT_POLICY"
+    before = os.environ.get(key)
+    if before is None:
+        os.environ[key] = WORKER_OMP_WAIT_POLICY
+    try:
+        yield
+    finally:
+        if before is None:
+            os.environ.pop(key, None)
+
+
 def _worker_collection(cfg: PPOConfig, actor, seed: int, env_states) -> Collection:
     """``workers`` processes, one env each (MultiSyncCollector, shared-memory weight sync)."""
     from torchrl.collectors import MultiSyncCollector
@@ -196,16 +222,17 @@ def _worker_collection(cfg: PPOConfig, actor, seed: int, env_states) -> Collecti
     # workers keep a private copy, refreshed by update_policy_weights_() after each update
     weight_sync = SharedMemWeightSyncScheme(atomic=True)
     try:
-        col = MultiSyncCollector(
-            _env_factories(cfg, seed, W, env_states),
-            actor,
-            frames_per_batch=frames_per_batch(cfg, W),
-            total_frames=-1,
-            cat_results="stack",
-            auto_register_policy_transforms=False,
-            weight_sync_schemes={"policy": weight_sync},
-            num_threads=cfg.threads,  # (it would otherwise lower this process to 1 thread)
-        )
+        with _worker_environment():  # the workers start (spawn) inside the constructor
+            col = MultiSyncCollector(
+                _env_factories(cfg, seed, W, env_states),
+                actor,
+                frames_per_batch=frames_per_batch(cfg, W),
+                total_frames=-1,
+                cat_results="stack",
+                auto_register_policy_transforms=False,
+                weight_sync_schemes={"policy": weight_sync},
+                num_threads=cfg.threads,  # (it would otherwise lower this process to 1 thread)
+            )
     except BaseException:  # a worker failed to start: TorchRL has ended the workers
         close_weight_sync(weight_sync)
         raise
