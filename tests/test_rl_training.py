@@ -67,6 +67,34 @@ def test_multiprocess_collection_runs(tmp_path):
     assert trainer.sequencer.carry.shape == (6,)
 
 
+@pytest.mark.slow  # starts 2 worker processes
+@pytest.mark.skipif(not Path("/proc/self/environ").exists(), reason="reads the workers' environment from /proc")
+def test_collector_workers_start_with_passive_openmp_and_this_process_keeps_its_environment(tmp_path, monkeypatch):
+    """The workers' libgomp must sleep, not spin, between policy forwards (tipcue.rl.collectors:
+    spinning took 3/4 of a 2-core collection); a user's own OMP_WAIT_POLICY wins."""
+    import os
+
+    def worker_setting(trainer):
+        collection = trainer.make_collector()
+        try:
+            found = []
+            for proc in collection.collector.procs:
+                fields = Path(f"/proc/{proc.pid}/environ").read_bytes().split(b"\0")
+                found.append({k: v for k, _, v in (f.decode().partition("=") for f in fields if f)}.get("OMP_WAIT_POLICY"))
+            return found
+        finally:
+            collection.close()
+
+    monkeypatch.delenv("OMP_WAIT_POLICY", raising=False)
+    cfg = make_config("toy", workers=2, total_frames=512, frames_per_batch=256, run_dir=str(tmp_path),
+                      progress=False, loggers="csv", checkpoint_every=0, threads=1)
+    assert worker_setting(PPOTrainer(cfg)) == ["PASSIVE", "PASSIVE"]
+    assert "OMP_WAIT_POLICY" not in os.environ  # restored once the workers have started
+    monkeypatch.setenv("OMP_WAIT_POLICY", "ACTIVE")
+    assert worker_setting(PPOTrainer(cfg)) == ["ACTIVE", "ACTIVE"]
+    assert os.environ["OMP_WAIT_POLICY"] == "ACTIVE"
+
+
 @pytest.mark.slow  # two runs of train/ppo.py in subprocesses
 def test_cli_help_and_presets():
     out = subprocess.run(
