@@ -33,11 +33,22 @@ def decisions_at(run: Path, iteration: int) -> int:
     raise ValueError(f"iteration {iteration - 1} (before checkpoint {iteration}) is not in {run}'s logs")
 
 
+def final_decisions(run: Path) -> int:
+    """Decisions trained on at the end of the run (the last row of its CSV logs): those of its final
+    ``checkpoint.pt``, written after the last update."""
+    rows = (run / "csv/scalars/counters/decisions.csv").read_text().split()
+    if not rows:
+        raise ValueError(f"{run}'s counters/decisions log is empty")
+    return int(float(rows[-1].split(",")[0]))
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="train/eval_curve.py", description=__doc__.split("\n\n")[0])
     p.add_argument("--run", required=True, help="a train/ppo.py run folder with checkpoints/ckpt_*.pt")
     p.add_argument("--every", type=int, default=1, help="use every k-th kept checkpoint (the last always)")
     p.add_argument("--start", default=None, help="a policy at 0 decisions (e.g. the behaviour-cloned start)")
+    p.add_argument("--with-final", action="store_true",
+                   help="also the run's final checkpoint.pt (after its last update), at the decisions its logs end on")
     p.add_argument("--reference", default="greedy")
     p.add_argument("--episodes", type=int, default=4)
     p.add_argument("--first-seed", type=int, default=900_000)
@@ -58,6 +69,8 @@ def main(argv=None) -> int:
         chosen.append(ckpts[-1])
     points = [(0, args.start)] if args.start else []
     points += [(decisions_at(run, int(c.stem.split("_")[1])), f"checkpoint:{c}") for c in chosen]
+    if args.with_final:
+        points.append((final_decisions(run), f"checkpoint:{run / 'checkpoint.pt'}"))
     fields = dict(constellation="ring", n_satellites=args.sats, episode_orbits=args.episode_orbits,
                   target_rate_per_hour=None)
     seeds = [args.first_seed + i for i in range(args.episodes)]
