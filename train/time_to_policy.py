@@ -23,18 +23,11 @@ import json
 import sys
 from pathlib import Path
 
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # run from a checkout
+
+from tipcue.rl.plotting import read_scalar  # noqa: E402
+
 DEFAULT_DATA = Path("docs/data/time_to_policy.json")
-
-
-def _read_scalar(run: Path, name: str) -> list[tuple[int, float]]:
-    path = run / "csv" / "scalars" / f"{name}.csv"
-    if not path.exists():
-        raise SystemExit(f"{path} does not exist: {run} is not a train/ppo.py run folder with CSV logs")
-    rows = []
-    for line in path.read_text().split():
-        step, value = line.split(",")
-        rows.append((int(float(step)), float(value)))
-    return rows
 
 
 def wall_s_at(run: Path, decisions: int) -> float:
@@ -42,10 +35,13 @@ def wall_s_at(run: Path, decisions: int) -> float:
     of that step; 0 at 0)."""
     if decisions == 0:
         return 0.0
-    for step, wall in _read_scalar(run, "counters/wall_s"):
-        if step == decisions:
-            return wall
-    raise SystemExit(f"{run}'s counters/wall_s log has no row at {decisions} decisions")
+    steps, wall = read_scalar(run, "counters/wall_s")
+    if steps.size == 0:
+        raise SystemExit(f"{run} has no counters/wall_s log: it is not a train/ppo.py run folder with CSV logs")
+    hit = steps == decisions
+    if not hit.any():
+        raise SystemExit(f"{run}'s counters/wall_s log has no row at {decisions} decisions")
+    return float(wall[hit][0])
 
 
 def _load(data: Path) -> dict:

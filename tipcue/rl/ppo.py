@@ -169,9 +169,7 @@ class PPOTrainer:
         self.optimizer.load_state_dict(s["optimizer"])
         self.kl_coef = s["kl_coef"]
         ckpt.set_rng_state(s["rng"], self.generator)
-        self.counters = dict(s["counters"])
-        # a changed --lr, --lr-final or --total-frames on resume applies (update() sets the rate again each time)
-        self.learner.set_learning_rate(learning_rate(self.cfg, self.counters["frames"]))
+        self.counters = dict(s["counters"])  # (update() sets the rate of a changed --lr, --lr-final or --total-frames)
         self.sequencer.load_state_dict(s["sequencer"])
         self.tracker.load_state_dict(s["tracker"])
         self.pending_info = dict(s.get("pending_info") or {})
