@@ -45,6 +45,15 @@ METRICS = (("known_pct", "K %"), ("imaged_pct", "I %"), ("imaged_per_known_pct",
            ("total_reward", "reward"), ("scan_fraction", "scan fraction"))
 
 
+def env_option_words(name: str) -> list[str]:
+    """Condition ``name``'s EnvConfig fields as ``KEY=VALUE`` words (``--env-option`` values: each value as
+    the Python literal :func:`tipcue.argtypes.key_value` reads back), or a ``ValueError`` naming the conditions."""
+    for condition, _, options in CONDITIONS:
+        if condition == name:
+            return [f"{key}={value!r}" if not isinstance(value, str) else f"{key}={value}" for key, value in options]
+    raise ValueError(f"unknown condition {name!r}; the conditions are {[c[0] for c in CONDITIONS]}")
+
+
 def grid_of(condition, policies, seeds, orbits):
     from tipcue.benchmark.grid import Grid, normalize_env_options
 
@@ -229,9 +238,18 @@ def main(argv=None) -> int:
     p.add_argument("--orbits", type=float, default=15.0)
     p.add_argument("--jobs", type=int, default=2)
     p.add_argument("--report-only", action="store_true")
+    p.add_argument("--print-env-options", metavar="CONDITION",
+                   help="print the condition's EnvConfig fields as KEY=VALUE words (the --env-option values of "
+                        "train/ppo.py, train/evaluate.py and tipcue bench) and exit")
     args = p.parse_args(argv)
     from tipcue.benchmark.runner import run_grid
 
+    if args.print_env_options is not None:
+        try:
+            print(" ".join(env_option_words(args.print_env_options)))
+        except ValueError as exc:
+            p.error(str(exc))
+        return 0
     unknown = sorted(set(args.conditions) - {c[0] for c in CONDITIONS})
     if unknown:
         p.error(f"unknown conditions {unknown}; the conditions are {[c[0] for c in CONDITIONS]}")

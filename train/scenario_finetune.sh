@@ -1,0 +1,56 @@
+#!/usr/bin/env bash
+# Fine-tune the shipped `ring6` on one flight-like condition of the scenario study (docs/scenarios.md,
+# bench/scenario_study.py), then evaluate it on held-out episodes of that condition. Resumable step by
+# step: a step whose output exists is skipped; an interrupted PPO run resumes from its run folder.
+#
+#   train/scenario_finetune.sh CONDITION [PPO_FRAMES] [EVAL_EPISODES]
+#   train/scenario_finetune.sh daylight 600000 10
+#
+# The condition's EnvConfig fields come from the study's own table (bench/scenario_study.py
+# --print-env-options), so a condition is defined once. Training: `ring6`'s slot network as the start
+# (a new 2 x 256 value net, trained alone for its first 20 updates), Ring-6 and String-6 episodes
+# (the study's two constellations, each satellite-episode weighted alike), 15 orbits, rate
+# U[100, 1000]/h per episode, the learning rate on a line from 1e-4 to 1e-5 at PPO_FRAMES, 2 collector
+# processes x 4 envs, 4,096-frame batches, 8 epochs of minibatch 512. The final checkpoint is the
+# result (fixed in advance). Evaluation: the fine-tune, `ring6` and greedy on EVAL_EPISODES held-out
+# episodes (seeds 900000..) of Ring-6 and of String-6 under the condition:
+# docs/eval/ring6-CONDITION_heldout_{ring,string}6.json. Then ship it (docs/scenarios.md says how).
+set -euo pipefail
+condition=$1; ppo_frames=${2:-600000}; eval_episodes=${3:-10}
+py=${PYTHON:-python}
+here=$(cd "$(dirname "$0")/.." && pwd)
+cd "$here"
+words=$($py bench/scenario_study.py --print-env-options "$condition")
+opt_args=()
+for kv in $words; do opt_args+=(--env-option "$kv"); done
+name=ring6-$condition
+run=runs/$name-ft
+mkdir -p runs docs/eval
+
+if [ -f "$run/done" ]; then
+  :
+elif [ -f "$run/checkpoint.pt" ]; then
+  echo "[$(date -u +%T)] $name: resuming PPO from $run"
+  $py train/ppo.py --resume "$run" --total-frames "$ppo_frames" --no-progress --eval-episodes 0
+else
+  echo "[$(date -u +%T)] $name: PPO from ring6 under '$condition' ($words; $ppo_frames frames)"
+  $py train/ppo.py --preset smoke --episode-orbits 15 --target-rate-per-hour none "${opt_args[@]}" \
+      --env-mixture "constellation=ring,string n_satellites=6 rate=100-1000" --max-agents 6 \
+      --policy-arch slots --hidden 64,64 --value-hidden 256,256 \
+      --init-from tipcue/policies/trained/ring6.pt --value-warmup-updates 20 \
+      --lr 1e-4 --lr-final 1e-5 --workers 2 --envs-per-worker 4 --frames-per-batch 4096 --epochs 8 --minibatch-size 512 \
+      --total-frames "$ppo_frames" --checkpoint-every 20 --no-keep-checkpoints --no-save-env-state \
+      --no-progress --eval-episodes 0 --run-dir "$run"
+fi
+touch "$run/done"
+
+for constellation in ring string; do
+  ev=docs/eval/${name}_heldout_${constellation}6.json
+  if [ ! -f "$ev" ]; then
+    echo "[$(date -u +%T)] $name: evaluation on $eval_episodes held-out ${constellation^}-6 episodes"
+    $py train/evaluate.py --policies "checkpoint:$run/checkpoint.pt" ring6 greedy \
+        --constellation "$constellation" --sats 6 --episode-orbits 15 --episodes "$eval_episodes" "${opt_args[@]}" \
+        --first-seed 900000 --jobs 2 --out "$ev"
+  fi
+done
+echo "[$(date -u +%T)] $name: done"
