@@ -20,6 +20,7 @@ ppo_frames=${4:-2400000}; eval_episodes=${5:-10}
 py=${PYTHON:-python}
 here=$(cd "$(dirname "$0")/.." && pwd)
 cd "$here"
+source train/recipe_steps.sh
 env_args=(--constellation "$constellation" --n-satellites "$sats" --episode-orbits 15 --target-rate-per-hour none)
 opt_args=()
 for kv in ${ENV_OPTIONS:-}; do opt_args+=(--env-option "$kv"); done
@@ -32,33 +33,14 @@ bc=runs/bc-fast-$name/checkpoint.pt
 run=runs/$name-fast-ppo
 mkdir -p runs docs/eval
 
-if [ ! -f "$bc" ]; then
-  echo "[$(date -u +%T)] $name: behaviour cloning (20 greedy episodes, 10 epochs)"
-  $py train/bc.py --preset smoke "${env_args[@]}" --teacher greedy --episodes 20 --epochs 10 --jobs 2 \
-      --teacher-data "$teacher_data" "${net_args[@]}" --out "$bc"
-fi
-
-if [ -f "$run/done" ]; then
-  :
-elif [ -f "$run/checkpoint.pt" ]; then
-  echo "[$(date -u +%T)] $name: resuming PPO from $run"
-  $py train/ppo.py --resume "$run" --total-frames "$ppo_frames" --no-progress --eval-episodes 0
-else
-  echo "[$(date -u +%T)] $name: PPO from the clone ($ppo_frames frames)"
-  $py train/ppo.py --preset smoke "${env_args[@]}" "${net_args[@]}" --init-from "$bc" \
-      --lr 3e-4 --lr-final 1e-5 --workers 2 --envs-per-worker 4 --frames-per-batch 4096 --epochs 8 --minibatch-size 512 \
-      --total-frames "$ppo_frames" --checkpoint-every 20 --keep-checkpoints --no-save-env-state \
-      --no-progress --eval-episodes 0 --run-dir "$run"
-fi
-touch "$run/done"
-
+clone_step "$bc" --preset smoke "${env_args[@]}" --teacher greedy --episodes 20 --epochs 10 --jobs 2 \
+    --teacher-data "$teacher_data" "${net_args[@]}"
+ppo_step "$run" "$ppo_frames" --preset smoke "${env_args[@]}" "${net_args[@]}" --init-from "$bc" \
+    --lr 3e-4 --lr-final 1e-5 --workers 2 --envs-per-worker 4 --frames-per-batch 4096 --epochs 8 --minibatch-size 512 \
+    --checkpoint-every 20 --keep-checkpoints --no-save-env-state
 for split in validation:800000 heldout:900000; do
-  ev=docs/eval/${name}_${split%%:*}.json
-  if [ ! -f "$ev" ]; then
-    echo "[$(date -u +%T)] $name: evaluation on $eval_episodes ${split%%:*} episodes"
-    $py train/evaluate.py --policies "checkpoint:$run/checkpoint.pt" greedy scan-when-few \
-        --constellation "$constellation" --sats "$sats" --episode-orbits 15 --episodes "$eval_episodes" "${opt_args[@]}" \
-        --first-seed "${split##*:}" --jobs 2 --out "$ev"
-  fi
+  eval_step "docs/eval/${name}_${split%%:*}.json" --policies "checkpoint:$run/checkpoint.pt" greedy scan-when-few \
+      --constellation "$constellation" --sats "$sats" --episode-orbits 15 --episodes "$eval_episodes" "${opt_args[@]}" \
+      --first-seed "${split##*:}"
 done
 echo "[$(date -u +%T)] $name: done"

@@ -20,6 +20,7 @@ bc_episodes=${4:-20}; ppo_frames=${5:-150000}; eval_episodes=${6:-8}
 py=${PYTHON:-python}
 here=$(cd "$(dirname "$0")/.." && pwd)
 cd "$here"
+source train/recipe_steps.sh
 env_args=(--constellation "$constellation" --n-satellites "$sats" --episode-orbits 15 --target-rate-per-hour none)
 opt_args=()
 for kv in ${ENV_OPTIONS:-}; do opt_args+=(--env-option "$kv"); done
@@ -32,30 +33,12 @@ bc=runs/bc-greedy-$name/checkpoint.pt
 run=runs/$name-bc-ppo
 mkdir -p runs docs/eval
 
-if [ ! -f "$bc" ]; then
-  echo "[$(date -u +%T)] $name: behaviour cloning ($bc_episodes greedy episodes)"
-  $py train/bc.py --preset smoke "${env_args[@]}" --teacher greedy --episodes "$bc_episodes" --epochs 30 --jobs 2 \
-      --teacher-data "$teacher_data" "${net_args[@]}" --out "$bc"
-fi
-
-if [ -f "$run/done" ]; then
-  :
-elif [ -f "$run/checkpoint.pt" ]; then
-  echo "[$(date -u +%T)] $name: resuming PPO from $run"
-  $py train/ppo.py --resume "$run" --total-frames "$ppo_frames" --no-progress --eval-episodes 0
-else
-  echo "[$(date -u +%T)] $name: PPO from the clone ($ppo_frames frames)"
-  # one env per collector, as the shipped policies' runs collected (the smoke preset's default is now 4)
-  $py train/ppo.py --preset smoke "${env_args[@]}" "${net_args[@]}" --init-from "$bc" --lr 1e-4 --total-frames "$ppo_frames" \
-      --envs-per-worker 1 --keep-checkpoints --no-progress --eval-episodes 0 --run-dir "$run"
-fi
-touch "$run/done"
-
-ev=docs/eval/${name}_heldout.json
-if [ ! -f "$ev" ]; then
-  echo "[$(date -u +%T)] $name: evaluation on $eval_episodes held-out episodes"
-  $py train/evaluate.py --policies "checkpoint:$run/checkpoint.pt" "checkpoint:$bc" greedy scan-when-few random \
-      --constellation "$constellation" --sats "$sats" --episode-orbits 15 --episodes "$eval_episodes" "${opt_args[@]}" \
-      --first-seed 900000 --jobs 2 --out "$ev"
-fi
+clone_step "$bc" --preset smoke "${env_args[@]}" --teacher greedy --episodes "$bc_episodes" --epochs 30 --jobs 2 \
+    --teacher-data "$teacher_data" "${net_args[@]}"
+# one env per collector, as the shipped policies' runs collected (the smoke preset's default is now 4)
+ppo_step "$run" "$ppo_frames" --preset smoke "${env_args[@]}" "${net_args[@]}" --init-from "$bc" --lr 1e-4 \
+    --envs-per-worker 1 --keep-checkpoints
+eval_step "docs/eval/${name}_heldout.json" --policies "checkpoint:$run/checkpoint.pt" "checkpoint:$bc" greedy scan-when-few random \
+    --constellation "$constellation" --sats "$sats" --episode-orbits 15 --episodes "$eval_episodes" "${opt_args[@]}" \
+    --first-seed 900000
 echo "[$(date -u +%T)] $name: done"

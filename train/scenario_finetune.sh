@@ -20,37 +20,23 @@ condition=$1; ppo_frames=${2:-600000}; eval_episodes=${3:-10}
 py=${PYTHON:-python}
 here=$(cd "$(dirname "$0")/.." && pwd)
 cd "$here"
+source train/recipe_steps.sh
 words=$($py bench/scenario_study.py --print-env-options "$condition")
 opt_args=()
 for kv in $words; do opt_args+=(--env-option "$kv"); done
 name=ring6-$condition
 run=runs/$name-ft
 mkdir -p runs docs/eval
-
-if [ -f "$run/done" ]; then
-  :
-elif [ -f "$run/checkpoint.pt" ]; then
-  echo "[$(date -u +%T)] $name: resuming PPO from $run"
-  $py train/ppo.py --resume "$run" --total-frames "$ppo_frames" --no-progress --eval-episodes 0
-else
-  echo "[$(date -u +%T)] $name: PPO from ring6 under '$condition' ($words; $ppo_frames frames)"
-  $py train/ppo.py --preset smoke --episode-orbits 15 --target-rate-per-hour none "${opt_args[@]}" \
-      --env-mixture "constellation=ring,string n_satellites=6 rate=100-1000" --max-agents 6 \
-      --policy-arch slots --hidden 64,64 --value-hidden 256,256 \
-      --init-from tipcue/policies/trained/ring6.pt --value-warmup-updates 20 \
-      --lr 1e-4 --lr-final 1e-5 --workers 2 --envs-per-worker 4 --frames-per-batch 4096 --epochs 8 --minibatch-size 512 \
-      --total-frames "$ppo_frames" --checkpoint-every 20 --no-keep-checkpoints --no-save-env-state \
-      --no-progress --eval-episodes 0 --run-dir "$run"
-fi
-touch "$run/done"
-
+echo "[$(date -u +%T)] $name: PPO from ring6 under '$condition' ($words)"
+ppo_step "$run" "$ppo_frames" --preset smoke --episode-orbits 15 --target-rate-per-hour none "${opt_args[@]}" \
+    --env-mixture "constellation=ring,string n_satellites=6 rate=100-1000" --max-agents 6 \
+    --policy-arch slots --hidden 64,64 --value-hidden 256,256 \
+    --init-from tipcue/policies/trained/ring6.pt --value-warmup-updates 20 \
+    --lr 1e-4 --lr-final 1e-5 --workers 2 --envs-per-worker 4 --frames-per-batch 4096 --epochs 8 --minibatch-size 512 \
+    --checkpoint-every 20 --no-keep-checkpoints --no-save-env-state
 for constellation in ring string; do
-  ev=docs/eval/${name}_heldout_${constellation}6.json
-  if [ ! -f "$ev" ]; then
-    echo "[$(date -u +%T)] $name: evaluation on $eval_episodes held-out ${constellation^}-6 episodes"
-    $py train/evaluate.py --policies "checkpoint:$run/checkpoint.pt" ring6 greedy \
-        --constellation "$constellation" --sats 6 --episode-orbits 15 --episodes "$eval_episodes" "${opt_args[@]}" \
-        --first-seed 900000 --jobs 2 --out "$ev"
-  fi
+  eval_step "docs/eval/${name}_heldout_${constellation}6.json" --policies "checkpoint:$run/checkpoint.pt" ring6 greedy \
+      --constellation "$constellation" --sats 6 --episode-orbits 15 --episodes "$eval_episodes" "${opt_args[@]}" \
+      --first-seed 900000
 done
 echo "[$(date -u +%T)] $name: done"
