@@ -40,6 +40,14 @@ CONDITIONS = (
      (("daylight_min_sun_elevation_deg", 10.0),)),
 )
 POLICIES = ("greedy", "scan-when-few", "ring6", "string6")
+#: The page's label of the policy fine-tuned on each condition, and the policy it was fine-tuned from
+#: (train/scenario_finetune.sh): its reward under the paper's conditions is that policy's.
+FINETUNED = "fine-tuned"
+FINETUNE_BASE = "ring6"
+#: Conditions that play the very episodes of another on Ring-6 and String-6, so share its fine-tune:
+#: `los-relay` relays nothing more than `los` does there (every satellite's reward is the same, episode
+#: for episode, in the study's rows).
+FINETUNE_SHARED = {"los-relay": "los"}
 RATES = (250.0, 500.0, 1000.0)
 METRICS = (("known_pct", "K %"), ("imaged_pct", "I %"), ("imaged_per_known_pct", "I/K %"),
            ("total_reward", "reward"), ("scan_fraction", "scan fraction"))
@@ -54,6 +62,26 @@ def env_option_words(name: str) -> list[str]:
     raise ValueError(f"unknown condition {name!r}; the conditions are {[c[0] for c in CONDITIONS]}")
 
 
+def finetuned_name(condition: str) -> str:
+    """The shipped name of ``FINETUNE_BASE`` fine-tuned on ``condition`` (``ring6-daylight``)."""
+    return f"{FINETUNE_BASE}-{FINETUNE_SHARED.get(condition, condition)}"
+
+
+def condition_policies(condition: str, policies, with_finetuned: bool = True) -> list[str]:
+    """The policies a condition's grid plays: ``policies``, plus the fine-tune on it where one ships."""
+    from tipcue.policies import available_policies
+
+    out = list(policies)
+    if with_finetuned and condition != "paper" and finetuned_name(condition) in available_policies():
+        out.append(finetuned_name(condition))
+    return out
+
+
+def heldout_file(condition: str, constellation: str, eval_dir: Path = Path("docs/eval")) -> Path:
+    """train/scenario_finetune.sh's held-out evaluation of the fine-tune on ``condition``."""
+    return eval_dir / f"{finetuned_name(condition)}_heldout_{constellation}6.json"
+
+
 def grid_of(condition, policies, seeds, orbits):
     from tipcue.benchmark.grid import Grid, normalize_env_options
 
@@ -66,9 +94,15 @@ def grid_of(condition, policies, seeds, orbits):
 
 
 def load(out: Path, conditions) -> dict:
+    """Each condition's result rows; the fine-tune on a condition's rows carry the policy ``FINETUNED``
+    (its name: ``finetuned_name``)."""
     from tipcue.benchmark.runner import ResultsTable
 
-    return {c[0]: ResultsTable(out / c[0]).rows() for c in conditions if (out / c[0] / "results.csv").exists()}
+    rows = {c[0]: ResultsTable(out / c[0]).rows() for c in conditions if (out / c[0] / "results.csv").exists()}
+    for name, table in rows.items():
+        ft = finetuned_name(name)
+        rows[name] = [dict(r, policy=FINETUNED) if r["policy"] == ft else r for r in table]
+    return rows
 
 
 def _mean(xs):
@@ -80,6 +114,11 @@ def episode_rewards(rows, policy: str, constellation: str) -> dict:
     """``{(constellation, rate, seed): total reward}`` of ``policy``'s episodes on ``constellation``."""
     return {(r["constellation"], r["rate"], r["seed"]): r["total_reward"] for r in rows
             if r["policy"] == policy and r["constellation"] == constellation}  # fmt: skip
+
+
+def paper_rewards(paper_rows, policy: str, constellation: str) -> dict:
+    """A policy's rewards under the paper's conditions: the fine-tunes' are their start's."""
+    return episode_rewards(paper_rows, FINETUNE_BASE if policy == FINETUNED else policy, constellation)
 
 
 def _share(pairs) -> float:
@@ -106,7 +145,7 @@ def findings(rows_by_condition: dict, policies) -> list[str]:
             out.append(f"- {constellation.capitalize()}-6, greedy: the dearest condition is `{worst}` ({loss[worst]:.1f} % "
                        f"of its reward under the paper's conditions), the cheapest `{best}` ({loss[best]:.1f} %).")
         for policy in policies:
-            if policy in ("greedy", "scan-when-few"):
+            if policy in ("greedy", "scan-when-few", FINETUNED):
                 continue
             shares = {}
             for name, rows in rows_by_condition.items():
@@ -117,13 +156,77 @@ def findings(rows_by_condition: dict, policies) -> list[str]:
                 out.append(f"- {constellation.capitalize()}-6, `{policy}` (trained on the paper's conditions) against "
                            f"greedy: {shares.get('paper', math.nan):.1f} % under the paper's conditions, "
                            f"{min(shares.values()):.1f} % at the least (`{lo}`), {max(shares.values()):.1f} % at the most.")
-    out.append("- Policies fine-tuned on each condition (the issue's last question: does fine-tuning recover what "
-               "the paper's policy loses?) are not in this study yet.")
+        gains = {}
+        for name, rows in rows_by_condition.items():
+            ft = episode_rewards(rows, FINETUNED, constellation)
+            base = episode_rewards(rows, FINETUNE_BASE, constellation)
+            greedy = episode_rewards(rows, "greedy", constellation)
+            if ft and base and greedy:
+                gains[name] = (_share([(g, greedy[k]) for k, g in ft.items() if k in greedy])
+                               - _share([(g, greedy[k]) for k, g in base.items() if k in greedy]))
+        if gains:
+            up = [n for n, g in gains.items() if g > 0]
+            hi, lo = max(gains, key=gains.get), min(gains, key=gains.get)
+            out.append(f"- {constellation.capitalize()}-6, `{FINETUNE_BASE}` fine-tuned on each condition against "
+                       f"`{FINETUNE_BASE}` (points of greedy's reward, these episodes): above it in {len(up)} of "
+                       f"{len(gains)} conditions; the most `{hi}` ({gains[hi]:+.1f}), the least `{lo}` ({gains[lo]:+.1f}).")
+    if not any(r["policy"] == FINETUNED for rows in rows_by_condition.values() for r in rows):
+        out.append("- Policies fine-tuned on each condition (does fine-tuning recover what the paper's policy "
+                   "loses?) are not in this study yet.")
     return out
 
 
+def heldout_summary(path: Path) -> dict | None:
+    """From train/scenario_finetune.sh's held-out evaluation ``path``: the fine-tune's and the base's
+    share of greedy's reward, and the fine-tune's paired difference against the base (mean, s.e., the
+    episodes it is better in, of n); ``None`` when there is no such file."""
+    if not path.exists():
+        return None
+    rows = json.loads(path.read_text())["rows"]
+    by = {}
+    for r in rows:
+        by.setdefault(r["policy"], {})[r["seed"]] = r["total_reward"]
+    ft = [p for p in by if p not in (FINETUNE_BASE, "greedy")]
+    if len(ft) != 1 or FINETUNE_BASE not in by or "greedy" not in by:
+        raise ValueError(f"{path}: expected the fine-tune, {FINETUNE_BASE} and greedy, got policies {sorted(by)}")
+    ft, base, greedy = by[ft[0]], by[FINETUNE_BASE], by["greedy"]
+    seeds = sorted(set(ft) & set(base) & set(greedy))
+    diff = [ft[k] - base[k] for k in seeds]
+    n = len(diff)
+    se = statistics.stdev(diff) / math.sqrt(n) if n > 1 else math.nan
+    g = sum(greedy[k] for k in seeds)
+    return {"n": n, "ft_pct": 100.0 * sum(ft[k] for k in seeds) / g, "base_pct": 100.0 * sum(base[k] for k in seeds) / g,
+            "diff_mean": statistics.fmean(diff), "diff_se": se, "better": sum(d > 0 for d in diff)}
+
+
+def heldout_lines(eval_dir: Path) -> list[str]:
+    """The page's table of the fine-tunes on their held-out episodes (empty without any)."""
+    table = []
+    for name, _, _ in CONDITIONS:
+        if name == "paper" or name in FINETUNE_SHARED:
+            continue
+        cells = [f"`{name}` (`{finetuned_name(name)}`)"]
+        found = False
+        for constellation in ("ring", "string"):
+            h = heldout_summary(heldout_file(name, constellation, eval_dir))
+            if h is None:
+                cells += ["–"] * 3
+                continue
+            found = True
+            cells += [f"{h['ft_pct']:.1f} %", f"{h['base_pct']:.1f} %",
+                      f"{h['diff_mean']:+.1f} ± {h['diff_se']:.1f}, better {h['better']}/{h['n']}"]
+        if found:
+            table.append("| " + " | ".join(cells) + " |")
+    if not table:
+        return []
+    header = ["condition (fine-tune)", "Ring-6: fine-tune, % of greedy", f"Ring-6: `{FINETUNE_BASE}`",
+              f"Ring-6: fine-tune - `{FINETUNE_BASE}` (mean ± s.e.)", "String-6: fine-tune", f"String-6: `{FINETUNE_BASE}`",
+              f"String-6: fine-tune - `{FINETUNE_BASE}`"]
+    return ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)] + table
+
+
 def write_page(out: Path, docs: Path, rows_by_condition: dict, policies, seeds: int, orbits: float,
-               cost_s: dict, command: str) -> None:
+               cost_s: dict, command: str, eval_dir: Path = Path("docs/eval")) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -133,6 +236,14 @@ def write_page(out: Path, docs: Path, rows_by_condition: dict, policies, seeds: 
     figures.mkdir(parents=True, exist_ok=True)
     paper = rows_by_condition.get("paper", [])
     reward = episode_rewards
+    played = list(policies)
+    if any(r["policy"] == FINETUNED for rows in rows_by_condition.values() for r in rows):
+        policies = played + [FINETUNED]
+    trained = ", ".join(f"`{p}`" for p in played)
+    if FINETUNED in policies:
+        trained += (f" and, in each condition, `{FINETUNE_BASE}` fine-tuned on it (`{FINETUNED}`: "
+                    f"`{finetuned_name('CONDITION')}`, train/scenario_finetune.sh; its reward under the paper's conditions "
+                    f"is `{FINETUNE_BASE}`'s)")
 
     lines = [
         "# Flight-like scenarios: communication, request distributions, daylight",
@@ -141,7 +252,7 @@ def write_page(out: Path, docs: Path, rows_by_condition: dict, policies, seeds: 
         "and request distributions\". Each condition below is one setting of `EnvConfig` (its `--env-option`s),",
         f"played on {orbits:g}-orbit Ring-6 and String-6 episodes at {', '.join(f'{r:g}' for r in RATES)} targets/h,",
         f"seed{'s 0-' + str(seeds - 1) if seeds > 1 else ' 0'} (the same episodes in every condition that keeps the "
-        "targets: paired), by " + ", ".join(f"`{p}`" for p in policies) + " (the trained ones trained on the paper's",
+        "targets: paired), by " + trained + (" (the other" if FINETUNED in policies else " (the") + " trained ones trained on the paper's",
         "conditions). Regenerate (resumable: only the missing episodes are played):",
         "",
         "```bash",
@@ -166,7 +277,7 @@ def write_page(out: Path, docs: Path, rows_by_condition: dict, policies, seeds: 
         table = [f"### {constellation.capitalize()}-6", "", "| " + " | ".join(header) + " |",
                  "|" + "---|" * len(header)]
         for pi, policy in enumerate(policies):
-            base = reward(paper, policy, constellation)
+            base = paper_rewards(paper, policy, constellation)
             shares = []
             for name in names:
                 rows = rows_by_condition[name]
@@ -178,12 +289,12 @@ def write_page(out: Path, docs: Path, rows_by_condition: dict, policies, seeds: 
         for name in names:
             cells = [f"`{name}`"]
             for policy in policies:
-                base = reward(paper, policy, constellation)
+                base = paper_rewards(paper, policy, constellation)
                 got = reward(rows_by_condition[name], policy, constellation)
                 greedy = reward(rows_by_condition[name], "greedy", constellation)
                 own = _share([(g, base[k]) for k, g in got.items() if k in base])
                 vs = _share([(g, greedy[k]) for k, g in got.items() if k in greedy])
-                cells.append(f"{own:.1f} % / {vs:.1f} %")
+                cells.append("–" if math.isnan(vs) else f"{own:.1f} % / {vs:.1f} %")
             table.append("| " + " | ".join(cells) + " |")
         lines += table + [""]
         ax.axhline(100.0, color="black", lw=0.8)
@@ -198,6 +309,15 @@ def write_page(out: Path, docs: Path, rows_by_condition: dict, policies, seeds: 
     plt.close(fig)
     lines += ["![reward per condition](figures/scenarios_reward.png)", "", "## What it shows", ""]
     lines += findings(rows_by_condition, policies)
+    held = heldout_lines(eval_dir)
+    if held:
+        lines += ["", f"## Fine-tuned on each condition: held-out episodes", "",
+                  f"`{FINETUNE_BASE}` fine-tuned on each condition (`train/scenario_finetune.sh CONDITION`: from "
+                  f"`{FINETUNE_BASE}`'s weights, Ring-6 and String-6 episodes of the condition, 15 orbits, rate",
+                  "U[100, 1000]/h, the final checkpoint fixed in advance), against the policy it started from and greedy on",
+                  "held-out episodes of the condition (seeds 900000..., rate U[100, 1000]/h; "
+                  f"`{eval_dir}/{finetuned_name('CONDITION')}_heldout_{{ring,string}}6.json`). "
+                  f"`los-relay` plays `los`'s episodes here, so `{finetuned_name('los')}` serves both.", ""] + held
     lines += ["", "## Every metric", "",
               "Means over the rates and seeds: K % (of the targets with an opportunity, known), I % (imaged), I/K,",
               "the total reward and the scan fraction.", ""]
@@ -212,7 +332,8 @@ def write_page(out: Path, docs: Path, rows_by_condition: dict, policies, seeds: 
                 sel = [r for r in rows if r["constellation"] == constellation and r["policy"] == policy]
                 if sel:
                     vals = [_mean([r[m] for r in sel]) for m, _ in METRICS]
-                    lines.append(f"| `{name}` | {constellation}-6 | {policy} | "
+                    label = f"{FINETUNED} (`{finetuned_name(name)}`)" if policy == FINETUNED else policy
+                    lines.append(f"| `{name}` | {constellation}-6 | {label} | "
                                  + " | ".join(f"{v:.3f}" if m == "scan_fraction" else f"{v:.1f}"
                                               for v, (m, _) in zip(vals, METRICS)) + " |")  # fmt: skip
     lines += ["", "## Cost", ""]
@@ -238,6 +359,8 @@ def main(argv=None) -> int:
     p.add_argument("--orbits", type=float, default=15.0)
     p.add_argument("--jobs", type=int, default=2)
     p.add_argument("--report-only", action="store_true")
+    p.add_argument("--no-finetuned", action="store_true",
+                   help=f"leave out the shipped fine-tunes ({finetuned_name('CONDITION')}) from the conditions' grids")
     p.add_argument("--print-env-options", metavar="CONDITION",
                    help="print the condition's EnvConfig fields as KEY=VALUE words (the --env-option values of "
                         "train/ppo.py, train/evaluate.py and tipcue bench) and exit")
@@ -260,7 +383,8 @@ def main(argv=None) -> int:
     if not args.report_only:
         for condition in conditions:
             t0 = time.perf_counter()
-            summary = run_grid(grid_of(condition, args.policies, args.seeds, args.orbits), out / condition[0],
+            played = condition_policies(condition[0], args.policies, not args.no_finetuned)
+            summary = run_grid(grid_of(condition, played, args.seeds, args.orbits), out / condition[0],
                                jobs=args.jobs, progress=False)  # fmt: skip
             if summary.ran:
                 cost[condition[0]] = cost.get(condition[0], 0.0) + time.perf_counter() - t0
