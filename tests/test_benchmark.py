@@ -188,6 +188,18 @@ def test_report_writes_tables_figures_and_claims(tmp_path):
     assert "| random | " in report.tables["table2"]
     assert f"{mean:.1f} ± {std:.1f} (n={len(shares)})" in report.tables["table2"]
     assert (tmp_path / "table2.md").exists() and (tmp_path / "summary.csv").exists()
+    # Table 2 again relative to a second reference (the "relative to ring6 and to greedy"):
+    # greedy's row against random's, by the same plain loop.
+    again = build_report(tmp_path, figures_dir=tmp_path / "figs", also_references=("random", "greedy"))
+    assert again.also_references == ("random",)
+    inverse = [100.0 * ref[(r["constellation"], r["n_satellites"], r["rate"])] / float(r["total_reward"])
+               for r in rows if r["policy"] == "random" and r["comm"] == "free" and float(r["total_reward"]) > 0]
+    greedy_row = next(line for line in again.tables["table2_random"].splitlines() if line.startswith("| greedy |"))
+    assert greedy_row.endswith(f"| {np.mean(inverse):.1f} ± {np.std(inverse):.1f} (n={len(inverse)}) |")  # "All"
+    assert "| **random** | 100.0 ± 0.0" in again.tables["table2_random"] and (tmp_path / "table2b_random.csv").exists()
+    assert "### Relative to `random` [%]" in write_markdown(again, tmp_path / "again.md", "x").read_text()
+    with pytest.raises(ValueError, match=r"references \['ring6'\] have no 0.25-orbit rows.*'greedy', 'random'"):
+        build_report(tmp_path, figures_dir=tmp_path / "figs", also_references=("ring6",))
     assert {c.key for c in report.claims} == {"ik75", "superlinear", "nocomm", "unique"}
     md = write_markdown(report, tmp_path / "docs" / "results.md", "tipcue bench --quick", 12.0, grid.describe())
     text = md.read_text()

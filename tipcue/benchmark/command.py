@@ -56,6 +56,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     r.add_argument("--no-progress", action="store_true", help="no progress bar")
     o = p.add_argument_group("report")
     o.add_argument("--reference", default="greedy", help="Table 2's reference policy (default greedy)")
+    o.add_argument("--also-reference", action="append", default=[], metavar="POLICY",
+                   help="Table 2 again relative to this policy (repeatable; the paper's is its RL policy, "
+                        "the project's greedy)")
     o.add_argument("--focus", default="greedy",
                    help="the policy of Figures 4-9 (and of the quick grid's 15-orbit episode; default greedy)")
     o.add_argument("--figures", metavar="DIR", help="where the figures go (default OUT/figures)")
@@ -115,7 +118,8 @@ def run(args) -> int:
         return 0
     from .report import build_report, results_text, write_markdown
 
-    report = build_report(out, figures_dir=args.figures, focus=args.focus, reference=args.reference)
+    report = build_report(out, figures_dir=args.figures, focus=args.focus, reference=args.reference,
+                          also_references=args.also_reference)
     elapsed = time.perf_counter() - t0
     print(f"\nTable 2 analogue (total reward relative to {args.reference} [%], with comm):")
     print(report.tables.get("table2", "n/a"))

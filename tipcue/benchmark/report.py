@@ -121,6 +121,8 @@ class Report:
     claims: list
     focus: str
     reference: str
+    #: further Table 2 references (their tables: ``table2_NAME``, ``table2b_NAME``)
+    also_references: tuple = ()
 
     @property
     def claims_text(self) -> str:
@@ -464,9 +466,10 @@ def _main_orbits(rows):
 
 
 def build_report(out_dir, figures_dir=None, focus: str = "greedy", reference: str = "greedy",
-                 main_orbits: float | None = None) -> Report:
+                 main_orbits: float | None = None, also_references=()) -> Report:
     """Read ``out_dir/results.csv``; write figures (PNG) to ``figures_dir`` (default ``out_dir/figures``)
-    and tables (Markdown + CSV) to ``out_dir``; return them with the claims checks."""
+    and tables (Markdown + CSV) to ``out_dir``; return them with the claims checks. Table 2 is relative
+    to ``reference``, and again to each of ``also_references`` (``table2_NAME`` / ``table2b_NAME``)."""
     out_dir = Path(out_dir)
     table = ResultsTable(out_dir)
     all_rows = table.rows()
@@ -482,11 +485,19 @@ def build_report(out_dir, figures_dir=None, focus: str = "greedy", reference: st
     colors = {}
     figs, tables = {}, {}
 
+    also_references = tuple(r for r in dict.fromkeys(also_references) if r != reference)
+    missing = [r for r in also_references if r not in policies]
+    if missing:
+        raise ValueError(f"Table 2 references {missing} have no {main_orbits:g}-orbit rows in {table.path}; "
+                         f"the policies there: {policies}")
+
     # Tables.
-    for comm, name in (("free", "table2"), ("none", "table2b")):
-        t2 = relative_reward_table(rows, reference, comm)
+    table2s = [(reference, comm, name) for comm, name in (("free", "table2"), ("none", "table2b"))]
+    table2s += [(ref, comm, f"{name}_{ref}") for ref in also_references for comm, name in (("free", "table2"), ("none", "table2b"))]
+    for ref, comm, name in table2s:
+        t2 = relative_reward_table(rows, ref, comm)
         if t2:
-            tables[name] = _table2_markdown(t2, reference, policies, comm)
+            tables[name] = _table2_markdown(t2, ref, policies, comm)
             (out_dir / f"{name}.md").write_text(tables[name] + "\n")
             _write_csv(out_dir / f"{name}.csv", [
                 {"policy": p, "constellation": c, "mean_pct": v[0], "std_pct": v[1], "n": v[2]}
@@ -538,7 +549,7 @@ def build_report(out_dir, figures_dir=None, focus: str = "greedy", reference: st
         tables["fig9_shares"] = shares
     claims = check_claims(rows, policies, None)
     (out_dir / "claims.txt").write_text("\n".join(c.line() for c in claims) + "\n")
-    return Report(all_rows, main_orbits, figs, tables, claims, focus, reference)
+    return Report(all_rows, main_orbits, figs, tables, claims, focus, reference, also_references)
 
 
 def _latency_markdown(rows, policies) -> str:
@@ -622,6 +633,11 @@ def write_markdown(report: Report, path, command: str, runtime_s: float | None =
             "with communication:", "", t2 or "n/a", ""]
     if report.tables.get("table2b"):
         out += ["Without communication:", "", report.tables["table2b"], ""]
+    for ref in report.also_references:
+        out += [f"### Relative to `{ref}` [%]", "", "With communication:", "",
+                report.tables.get(f"table2_{ref}", "n/a"), ""]
+        if report.tables.get(f"table2b_{ref}"):
+            out += ["Without communication:", "", report.tables[f"table2b_{ref}"], ""]
     if report.tables.get("reward_by_s"):
         out += [report.tables["reward_by_s"], ""]
     out += ["## Decision latency (wall-clock time in the policy per decision)", "", report.tables["latency"], ""]
