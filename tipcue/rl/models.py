@@ -34,7 +34,8 @@ from torchrl.envs.utils import ExplorationType, exploration_type
 from ..env.observation import OBSERVATIONS, ObsLayout
 from .adapter import GROUP
 
-__all__ = ["mlp", "PolicyNet", "SlotPolicyNet", "POLICY_ARCHS", "make_policy_net", "ValueNet", "ActorCritic",
+__all__ = ["mlp", "PolicyNet", "SlotPolicyNet", "POLICY_ARCHS", "make_policy_net", "NumpyPolicyLogits", "ValueNet",
+           "ActorCritic",
            "DecidingActor", "MaskedCategorical"]
 
 #: The policy architectures (see the module docstring).
@@ -141,6 +142,81 @@ def make_policy_net(obs_dim: int, n_actions: int, hidden: Sequence[int], activat
     if policy_arch == "slots":
         return SlotPolicyNet(obs_dim, n_actions, hidden, activation)
     raise ValueError(f"policy_arch={policy_arch!r}: must be one of {POLICY_ARCHS}")
+
+
+_NUMPY_ACTIVATIONS = {
+    nn.Tanh: np.tanh,
+    nn.ReLU: lambda x: np.maximum(x, 0.0, dtype=x.dtype),
+    nn.ELU: lambda x: np.where(x > 0, x, np.expm1(np.minimum(x, 0.0))).astype(x.dtype),
+    nn.SiLU: lambda x: (x / (1.0 + np.exp(-x))).astype(x.dtype),
+}
+
+
+def _numpy_layers(seq: nn.Module) -> list:
+    """A chain of ``nn.Linear`` and activations (nested ``nn.Sequential`` flattened) as numpy steps:
+    ``("linear", W^T [in, out] float32, b [out] float32)`` or ``("act", fn)``."""
+    steps = []
+    for m in seq.modules() if isinstance(seq, nn.Sequential) else [seq]:
+        if isinstance(m, nn.Sequential):
+            continue
+        if isinstance(m, nn.Linear):
+            steps.append(("linear", m.weight.detach().numpy().T.astype(np.float32).copy(),
+                          m.bias.detach().numpy().astype(np.float32).copy()))
+        elif type(m) in _NUMPY_ACTIVATIONS:
+            steps.append(("act", _NUMPY_ACTIVATIONS[type(m)]))
+        else:
+            raise TypeError(f"numpy inference has no step for {type(m).__name__}")
+    return steps
+
+
+def _run(steps, x: np.ndarray) -> np.ndarray:
+    for kind, *args in steps:
+        x = x @ args[0] + args[1] if kind == "linear" else args[0](x)
+    return x
+
+
+class NumpyPolicyLogits:
+    """Inference-only copy of a :class:`PolicyNet` or :class:`SlotPolicyNet` in numpy (float32):
+    ``logits(obs [M, D]) -> [M, A]``, the network's own forward written once more without torch.
+
+    For acting with a trained policy outside training (the shipped policies, :mod:`tipcue.rl.shipped`):
+    a slot network's forward is some twenty small tensor ops, and per call torch's dispatch of them
+    costs ~600 us against ~60 us here (1 satellite deciding; profile in the commit). The weights are
+    copied at construction; ``tests/test_rl_models.py`` checks the logits against the torch forward.
+    """
+
+    def __init__(self, net: nn.Module):
+        self.slots = isinstance(net, SlotPolicyNet)
+        if self.slots:
+            self.own_index = net.own_index.numpy().copy()
+            self.slot_index = net.slot_index.numpy().copy()
+            self.close_col = net._close_col
+            self.phi, self.own, self.head, self.scan_head = (_numpy_layers(m) for m in (net.phi, net.own, net.head,
+                                                                                       net.scan_head))
+        elif isinstance(net, PolicyNet):
+            self.layers = _numpy_layers(net.net)
+        else:
+            raise TypeError(f"numpy inference takes a PolicyNet or SlotPolicyNet, got {type(net).__name__}")
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        obs = np.asarray(obs, dtype=np.float32)
+        if not self.slots:
+            return _run(self.layers, obs)
+        own = obs[:, self.own_index]                                          # [M, G]
+        slots = obs[:, self.slot_index]                                       # [M, N, F]
+        m, n = slots.shape[:2]
+        real = slots[..., self.close_col] > 0                                 # [M, N]
+        x = np.concatenate([np.broadcast_to(own[:, None, :], (m, n, own.shape[1])), slots], axis=-1)
+        h = _run(self.phi, x)                                                 # [M, N, H]
+        c = np.where(real[..., None], h, -np.inf).max(axis=1)
+        c = np.where(real.any(axis=1)[:, None], c, 0.0).astype(np.float32)   # [M, H]
+        target = _run(self.head, np.concatenate([h, np.broadcast_to(c[:, None, :], h.shape)], axis=-1))[..., 0]
+        scan = _run(self.scan_head, np.concatenate([_run(self.own, own), c], axis=-1))
+        return np.concatenate([target, scan], axis=-1)
+
+    def mode(self, obs: np.ndarray, mask: np.ndarray) -> np.ndarray:
+        """The most likely legal action of each row (the argmax of the masked logits; int64 [M])."""
+        return np.argmax(np.where(mask, self(obs), -np.inf), axis=-1)
 
 
 class ValueNet(nn.Module):

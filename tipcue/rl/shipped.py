@@ -8,7 +8,8 @@ a Markdown model card ``NAME.md`` sits beside them. :mod:`tipcue.policies.regist
 ``tipcue bench --policies NAME`` work from an installed wheel.
 
 The policy acts with the argmax of the masked categorical (deterministic), one forward pass for
-the satellites deciding together. It refuses an env whose observation does not match the one it
+the satellites deciding together, run by a numpy copy of the network
+(:class:`tipcue.rl.models.NumpyPolicyLogits`: the torch forward's per-op dispatch was most of its cost). It refuses an env whose observation does not match the one it
 was trained on, with an error that names the EnvConfig settings it needs.
 """
 
@@ -25,8 +26,7 @@ from torch import nn
 
 from . import checkpoint as ckpt
 from ..env.observation import ObsLayout
-from .models import make_policy_net, masked_dist
-from .process import inference_threads, policy_threads
+from .models import NumpyPolicyLogits, make_policy_net
 
 __all__ = ["SHIPPED_FORMAT", "export_policy", "load_shipped", "ShippedPolicy"]
 
@@ -38,13 +38,13 @@ class ShippedPolicy:
 
     def __init__(self, name: str, net: nn.Module, obs_dim: int, n_actions: int, requires: dict):
         self.name = name
+        #: the torch network (for gradients, export, inspection); acting runs its numpy copy
         self.net = net.eval()
+        self._numpy = NumpyPolicyLogits(self.net)
         self.obs_dim = obs_dim
         self.n_actions = n_actions
         #: EnvConfig settings the policy needs (checked, never applied behind the user's back)
         self.requires = dict(requires)
-        #: torch threads of its forward pass (tipcue.rl.process.policy_threads: 1; None: the process's)
-        self.torch_threads = policy_threads()
 
     def _needs(self) -> str:
         return ", ".join(f"{k}={v!r}" for k, v in self.requires.items())
@@ -57,9 +57,7 @@ class ShippedPolicy:
                 f"policy {self.name!r} was trained on observations of {self.obs_dim} floats and {self.n_actions} "
                 f"actions; got observations {obs.shape} and masks {mask.shape}: use an env with EnvConfig({self._needs()})"
             )
-        with torch.no_grad(), inference_threads(self.torch_threads):
-            d = masked_dist(self.net(torch.from_numpy(obs)), torch.from_numpy(mask))
-            return d.mode.numpy()
+        return self._numpy.mode(obs, mask)
 
 
 def export_policy(checkpoint_path: str | os.PathLike, out_dir: str | os.PathLike, name: str,
