@@ -40,7 +40,9 @@ def main(argv=None) -> int:
     p.add_argument("--checkpoint", required=True)
     p.add_argument("--name", required=True, help="registry name, e.g. ring6 (lower case, no ':')")
     p.add_argument("--description", required=True)
-    p.add_argument("--evaluation", default=None, help="a train/evaluate.py --out JSON to embed (its summary)")
+    p.add_argument("--evaluation", action="append", default=[],
+                   help="a train/evaluate.py --out JSON to embed (its summary); repeatable: several go in "
+                        "the card's 'evaluations' list")
     p.add_argument("--extra", action="append", type=key_value, default=[], metavar="KEY=VALUE",
                    help="more card fields (repeatable)")
     p.add_argument("--out-dir", default=str(TRAINED))
@@ -50,8 +52,10 @@ def main(argv=None) -> int:
 
     card = {"description": args.description, **dict(args.extra)}
     try:
-        if args.evaluation:
-            card["evaluation"] = read_evaluation(args.evaluation)
+        if len(args.evaluation) == 1:
+            card["evaluation"] = read_evaluation(args.evaluation[0])
+        elif args.evaluation:
+            card["evaluations"] = [read_evaluation(path) for path in args.evaluation]
         pt, js = export_policy(args.checkpoint, args.out_dir, args.name, card)
     except LoadError as exc:  # a missing or damaged file: one line that names it
         p.exit(2, f"{p.prog}: error: {exc}\n")
