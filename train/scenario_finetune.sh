@@ -14,8 +14,8 @@
 # processes x 4 envs, 4,096-frame batches, 8 epochs of minibatch 512. The final checkpoint is the
 # result (fixed in advance). Evaluation: the fine-tune, `ring6` and greedy on EVAL_EPISODES held-out
 # episodes (seeds 900000..) of Ring-6 and of String-6 under the condition:
-# docs/eval/ring6-CONDITION_heldout_{ring,string}6.json. Then, when it beats greedy on both, it ships
-# as ring6-CONDITION (tipcue/policies/trained/: weights, JSON card, Markdown model card).
+# docs/eval/ring6-CONDITION_heldout_{ring,string}6.json. Then, when it beats greedy on both and ring6
+# summed over them, it ships as ring6-CONDITION (tipcue/policies/trained/: weights, cards).
 set -euo pipefail
 condition=$1; ppo_frames=${2:-600000}; eval_episodes=${3:-10}
 py=${PYTHON:-python}
@@ -41,21 +41,26 @@ for constellation in ring string; do
       --first-seed 900000
 done
 
-# Ship it by name when it beats greedy under its condition on both constellations' held-out episodes.
+# Ship it by name when it beats greedy under its condition on both constellations' held-out episodes
+# and earns more than ring6 there (summed over both): a fine-tune no better than its start is not
+# worth a name (its evaluations stay, and docs/scenarios.md reports it).
 card=tipcue/policies/trained/$name.json
 evals=(docs/eval/${name}_heldout_ring6.json docs/eval/${name}_heldout_string6.json)
 if [ -f "$card" ]; then
   :
-elif $py -c 'import json, sys; sys.exit(not all(
-        100.0 < json.load(open(f))["summary"]["stats"]["checkpoint:" + sys.argv[1]]["share_of_reference_pct"]
-        for f in sys.argv[2:]))' "$run/checkpoint.pt" "${evals[@]}"; then
-  echo "[$(date -u +%T)] $name: above greedy on both: shipping it as $name"
+elif $py -c 'import json, sys
+stats = [json.load(open(f))["summary"]["stats"] for f in sys.argv[2:]]
+mine = "checkpoint:" + sys.argv[1]
+above_greedy = all(s[mine]["share_of_reference_pct"] > 100.0 for s in stats)
+above_base = sum(s[mine]["mean"] * s[mine]["n"] for s in stats) > sum(s["ring6"]["mean"] * s["ring6"]["n"] for s in stats)
+sys.exit(not (above_greedy and above_base))' "$run/checkpoint.pt" "${evals[@]}"; then
+  echo "[$(date -u +%T)] $name: above greedy on both and above ring6: shipping it as $name"
   $py train/export_policy.py --checkpoint "$run/checkpoint.pt" --name "$name" \
       --description "ring6 fine-tuned on the flight-like condition '$condition' ($words): docs/scenarios.md" \
       --evaluation "${evals[0]}" --evaluation "${evals[1]}" --extra "condition=$condition"
   $py train/model_card.py finetune --name "$name" --condition "$condition" --run "$run" \
       --evaluation "Ring-6=${evals[0]}" --evaluation "String-6=${evals[1]}" --out "tipcue/policies/trained/$name.md"
 else
-  echo "[$(date -u +%T)] $name: not above greedy on both constellations: not shipped (the evaluations stay)"
+  echo "[$(date -u +%T)] $name: not above both greedy (each constellation) and ring6 (summed): not shipped"
 fi
 echo "[$(date -u +%T)] $name: done"
