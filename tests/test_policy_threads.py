@@ -42,6 +42,15 @@ def test_a_shipped_policy_runs_no_torch_forward_and_keeps_the_count(two_threads,
     assert torch.get_num_threads() == 2
 
 
+def test_a_shipped_policy_with_many_deciding_runs_torch_on_one_thread(two_threads, monkeypatch):
+    monkeypatch.delenv("TIPCUE_POLICY_THREADS", raising=False)
+    policy = make_policy("ring6")
+    seen = _threads_seen_by(policy.net)
+    rows = policy.actor.NUMPY_MAX_ROWS + 1
+    actions = policy(*_obs_and_mask(rows, policy.obs_dim, policy.n_actions))
+    assert actions.shape == (rows,) and seen == [1] and torch.get_num_threads() == 2
+
+
 def test_a_sampling_checkpoint_policy_acts_with_one_thread_and_restores_the_count(two_threads, monkeypatch):
     monkeypatch.delenv("TIPCUE_POLICY_THREADS", raising=False)
     model = ActorCritic(19, 5, (16,), "tanh", (16,))

@@ -95,3 +95,18 @@ def test_an_unknown_module_is_refused():
     net.net[1] = torch.nn.Softplus()
     with pytest.raises(TypeError, match="no step for Softplus"):
         NumpyPolicyLogits(net)
+
+
+def test_the_argmax_actor_gives_the_same_actions_on_either_side_of_its_threshold():
+    from tipcue.rl.models import ArgmaxActor
+
+    layout = ObsLayout(8)
+    net = _scrambled(SlotPolicyNet(layout.size, 9, (16, 12)), seed=7)
+    actor = ArgmaxActor(net)
+    obs = _observations(layout, 3 * actor.NUMPY_MAX_ROWS, seed=8)
+    mask = np.random.default_rng(9).random((obs.shape[0], 9)) < 0.5
+    mask[:, -1] = True
+    together = actor(obs, mask)  # one torch pass (more rows than the numpy copy takes)
+    alone = np.concatenate([actor(obs[i : i + 1], mask[i : i + 1]) for i in range(obs.shape[0])])  # numpy
+    np.testing.assert_array_equal(together, alone)
+    np.testing.assert_array_equal(together, NumpyPolicyLogits(net).mode(obs, mask))

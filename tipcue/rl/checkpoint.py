@@ -188,25 +188,24 @@ class CheckpointPolicy:
 
     Only the agents whose ``infos[agent]["needs_action"]`` is true (all of them when ``infos``
     is None) get an action; their observations are batched into one forward pass. Deterministic
-    (the argmax, the default) it runs the policy net's numpy copy
-    (:class:`tipcue.rl.models.NumpyPolicyLogits`, as the shipped policies do: the same actions for a
-    checkpoint and its export); sampling runs the torch net with :attr:`torch_threads` torch threads
-    (:func:`tipcue.rl.process.inference_threads`).
+    (the argmax, the default) it acts as the shipped policies do (:class:`tipcue.rl.models.ArgmaxActor`:
+    the same actions for a checkpoint and its export); sampling runs the torch net; torch passes use
+    :attr:`torch_threads` torch threads (:func:`tipcue.rl.process.inference_threads`).
     """
 
     def __init__(self, model, deterministic: bool = True, env_overrides: dict | None = None) -> None:
-        from .models import NumpyPolicyLogits
+        from .models import ArgmaxActor
 
         self.model = model
         self.deterministic = deterministic
         self.env_overrides = dict(env_overrides or {})
-        #: torch threads of a sampling forward pass (tipcue.rl.process.policy_threads: 1; None: the process's)
+        #: torch threads of a torch forward pass (tipcue.rl.process.policy_threads: 1; None: the process's)
         self.torch_threads = policy_threads()
-        self._numpy = NumpyPolicyLogits(model.policy) if deterministic else None
+        self._argmax = ArgmaxActor(model.policy, self.torch_threads) if deterministic else None
 
     def act_batch(self, observation: np.ndarray, action_mask: np.ndarray) -> np.ndarray:
-        if self._numpy is not None:
-            return self._numpy.mode(np.asarray(observation, np.float32), np.asarray(action_mask).astype(bool))
+        if self._argmax is not None:
+            return self._argmax(observation, action_mask)
         obs = torch.as_tensor(np.asarray(observation, np.float32))
         mask = torch.as_tensor(np.asarray(action_mask)).bool()
         with inference_threads(self.torch_threads):

@@ -34,7 +34,8 @@ from torchrl.envs.utils import ExplorationType, exploration_type
 from ..env.observation import OBSERVATIONS, ObsLayout
 from .adapter import GROUP
 
-__all__ = ["mlp", "PolicyNet", "SlotPolicyNet", "POLICY_ARCHS", "make_policy_net", "NumpyPolicyLogits", "ValueNet",
+__all__ = ["mlp", "PolicyNet", "SlotPolicyNet", "POLICY_ARCHS", "make_policy_net", "NumpyPolicyLogits", "ArgmaxActor",
+           "ValueNet",
            "ActorCritic",
            "DecidingActor", "MaskedCategorical"]
 
@@ -179,10 +180,10 @@ class NumpyPolicyLogits:
     """Inference-only copy of a :class:`PolicyNet` or :class:`SlotPolicyNet` in numpy (float32):
     ``logits(obs [M, D]) -> [M, A]``, the network's own forward written once more without torch.
 
-    For acting with a trained policy outside training (the shipped policies, :mod:`tipcue.rl.shipped`):
-    a slot network's forward is some twenty small tensor ops, and per call torch's dispatch of them
-    costs ~600 us against ~60 us here (1 satellite deciding; profile in the commit). The weights are
-    copied at construction; ``tests/test_rl_models.py`` checks the logits against the torch forward.
+    For acting with a trained policy outside training (:class:`ArgmaxActor`): a slot network's forward is
+    some twenty small tensor ops, whose dispatch is most of torch's cost for one deciding satellite
+    (``bench/policy_inference.py``: 1.9-2.8x faster here at 1 row). The weights are copied at
+    construction; ``tests/test_rl_numpy_policy.py`` checks the logits against the torch forward.
     """
 
     def __init__(self, net: nn.Module):
@@ -217,6 +218,35 @@ class NumpyPolicyLogits:
     def mode(self, obs: np.ndarray, mask: np.ndarray) -> np.ndarray:
         """The most likely legal action of each row (the argmax of the masked logits; int64 [M])."""
         return np.argmax(np.where(mask, self(obs), -np.inf), axis=-1)
+
+
+class ArgmaxActor:
+    """A trained policy net acting deterministically: ``actor(obs [M, D], mask [M, A]) -> actions [M]``,
+    the most likely legal action of each row.
+
+    Up to :attr:`NUMPY_MAX_ROWS` rows (the asynchronous env's usual step: one satellite deciding) it
+    runs the net's numpy copy (:class:`NumpyPolicyLogits`); more rows go through the torch forward on
+    ``torch_threads`` threads, where torch's batched kernels win and numpy's BLAS threads would compete
+    with the env (``bench/policy_inference.py``: the numpy copy is 1.9-3.0x faster at 1 row, torch
+    faster for the 2 x 256 MLP at 36 rows on a loaded machine). Both give the same actions.
+    """
+
+    NUMPY_MAX_ROWS = 8
+
+    def __init__(self, net: nn.Module, torch_threads: int | None = 1):
+        self.net = net
+        self.numpy = NumpyPolicyLogits(net)
+        self.torch_threads = torch_threads
+
+    def __call__(self, obs: np.ndarray, mask: np.ndarray) -> np.ndarray:
+        obs = np.asarray(obs, dtype=np.float32)
+        mask = np.asarray(mask).astype(bool)
+        if obs.shape[0] <= self.NUMPY_MAX_ROWS:
+            return self.numpy.mode(obs, mask)
+        from .process import inference_threads
+
+        with torch.no_grad(), inference_threads(self.torch_threads):
+            return masked_dist(self.net(torch.from_numpy(obs)), torch.from_numpy(mask)).mode.numpy()
 
 
 class ValueNet(nn.Module):

@@ -3,11 +3,11 @@
 * ``threads``: torch's intra-op threads. Where an env steps in the same process, 1: with 2,
   OpenMP's spinning threads take the CPU from the env (the real env ran 4-5x slower) and the tiny
   per-step tensors gain nothing; the learner's updates use the configured number.
-* ``policy threads``: a trained policy *sampling* in an env loop (``checkpoint:PATH`` with
-  ``deterministic=False``) runs one small torch forward pass per decision, with 1 torch thread
+* ``policy threads``: a trained policy acting in an env loop (the shipped policies, ``checkpoint:PATH``:
+  rollouts, bench, demo) runs one small forward pass per decision, in torch with 1 torch thread
   (:func:`inference_threads`), set for the pass and restored after it, so the process's own setting
-  is left as it was (the shipped policies and deterministic checkpoints act with a numpy copy of the
-  net, :class:`tipcue.rl.models.NumpyPolicyLogits`, and use no torch threads). With torch's default (one thread per core) on a loaded 2-core machine, the
+  is left as it was (deterministic ones with up to 8 satellites deciding run a numpy copy of the net
+  instead, :class:`tipcue.rl.models.ArgmaxActor`, and no torch threads). With torch's default (one thread per core) on a loaded 2-core machine, the
   threads wait for each other: a 1-orbit ``ring6`` rollout took 9.3 s instead of 1.1 s.
   ``TIPCUE_POLICY_THREADS=N`` sets another number; ``0`` keeps the process's setting.
 * Subnormal floats (Adam's second moments, saturated tanh gradients) made whole PPO updates 40x

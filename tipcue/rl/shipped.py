@@ -8,8 +8,8 @@ a Markdown model card ``NAME.md`` sits beside them. :mod:`tipcue.policies.regist
 ``tipcue bench --policies NAME`` work from an installed wheel.
 
 The policy acts with the argmax of the masked categorical (deterministic), one forward pass for
-the satellites deciding together, run by a numpy copy of the network
-(:class:`tipcue.rl.models.NumpyPolicyLogits`: the torch forward's per-op dispatch was most of its cost). It refuses an env whose observation does not match the one it
+the satellites deciding together (:class:`tipcue.rl.models.ArgmaxActor`: a numpy copy of the network
+for a few satellites, where torch's per-op dispatch was most of the cost; torch for many). It refuses an env whose observation does not match the one it
 was trained on, with an error that names the EnvConfig settings it needs.
 """
 
@@ -26,7 +26,8 @@ from torch import nn
 
 from . import checkpoint as ckpt
 from ..env.observation import ObsLayout
-from .models import NumpyPolicyLogits, make_policy_net
+from .models import ArgmaxActor, make_policy_net
+from .process import policy_threads
 
 __all__ = ["SHIPPED_FORMAT", "export_policy", "load_shipped", "ShippedPolicy"]
 
@@ -38,9 +39,10 @@ class ShippedPolicy:
 
     def __init__(self, name: str, net: nn.Module, obs_dim: int, n_actions: int, requires: dict):
         self.name = name
-        #: the torch network (for gradients, export, inspection); acting runs its numpy copy
+        #: the torch network; acting runs it through :class:`tipcue.rl.models.ArgmaxActor` (its numpy
+        #: copy for a few deciding satellites, torch on policy_threads() threads for many)
         self.net = net.eval()
-        self._numpy = NumpyPolicyLogits(self.net)
+        self.actor = ArgmaxActor(self.net, policy_threads())
         self.obs_dim = obs_dim
         self.n_actions = n_actions
         #: EnvConfig settings the policy needs (checked, never applied behind the user's back)
@@ -57,7 +59,7 @@ class ShippedPolicy:
                 f"policy {self.name!r} was trained on observations of {self.obs_dim} floats and {self.n_actions} "
                 f"actions; got observations {obs.shape} and masks {mask.shape}: use an env with EnvConfig({self._needs()})"
             )
-        return self._numpy.mode(obs, mask)
+        return self.actor(obs, mask)
 
 
 def export_policy(checkpoint_path: str | os.PathLike, out_dir: str | os.PathLike, name: str,
