@@ -28,7 +28,6 @@ for kv in $words; do opt_args+=(--env-option "$kv"); done
 name=ring6-$condition
 run=runs/$name-ft
 mkdir -p runs docs/eval
-echo "[$(date -u +%T)] $name: PPO from ring6 under '$condition' ($words)"
 ppo_step "$run" "$ppo_frames" --preset smoke --episode-orbits 15 --target-rate-per-hour none "${opt_args[@]}" \
     --env-mixture "constellation=ring,string n_satellites=6 rate=100-1000" --max-agents 6 \
     --policy-arch slots --hidden 64,64 --value-hidden 256,256 \
