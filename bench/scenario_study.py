@@ -201,11 +201,15 @@ def heldout_summary(path: Path) -> dict | None:
 
 def heldout_lines(eval_dir: Path) -> list[str]:
     """The page's table of the fine-tunes on their held-out episodes (empty without any)."""
+    from tipcue.policies import available_policies
+
+    shipped = set(available_policies())
     table = []
     for name, _, _ in CONDITIONS:
         if name == "paper" or name in FINETUNE_SHARED:
             continue
-        cells = [f"`{name}` (`{finetuned_name(name)}`)"]
+        ft = finetuned_name(name)
+        cells = [f"`{name}` (`{ft}`{'' if ft in shipped else ', not shipped: no better than ' + FINETUNE_BASE})"]
         found = False
         for constellation in ("ring", "string"):
             h = heldout_summary(heldout_file(name, constellation, eval_dir))
@@ -317,7 +321,8 @@ def write_page(out: Path, docs: Path, rows_by_condition: dict, policies, seeds: 
                   "U[100, 1000]/h, the final checkpoint fixed in advance), against the policy it started from and greedy on",
                   "held-out episodes of the condition (seeds 900000..., rate U[100, 1000]/h; "
                   f"`{eval_dir}/{finetuned_name('CONDITION')}_heldout_{{ring,string}}6.json`). "
-                  f"`los-relay` plays `los`'s episodes here, so `{finetuned_name('los')}` serves both.", ""] + held
+                  f"`los-relay` plays `los`'s episodes here, so `{finetuned_name('los')}` serves both. A fine-tune ships "
+                  f"by name when it beats greedy on both constellations and `{FINETUNE_BASE}` summed over them.", ""] + held
     lines += ["", "## Every metric", "",
               "Means over the rates and seeds: K % (of the targets with an opportunity, known), I % (imaged), I/K,",
               "the total reward and the scan fraction.", ""]
