@@ -22,7 +22,9 @@ CARDS = sorted((REPO / "tipcue/policies/trained").glob("*.md"))
 # A specialist's card: trained on one constellation ("| env trained on | ring, S = 6, ..."); the
 # others (the generalist's: a mixture) give one evaluation per constellation instead.
 SPECIALISTS = [c for c in CARDS if re.search(r"^\| env trained on \| (ring|string), S = \d+,", c.read_text(), re.M)]
-GENERALISTS = [c for c in CARDS if c not in SPECIALISTS]
+# A scenario fine-tune's card (train/model_card.py finetune): one evaluation per constellation under its condition.
+FINETUNES = [c for c in CARDS if "fine-tuned on the flight-like condition" in c.read_text()]
+GENERALISTS = [c for c in CARDS if c not in SPECIALISTS and c not in FINETUNES]
 DOC_PAGES = [README, *sorted((REPO / "docs").glob("*.md"))]
 
 
@@ -144,6 +146,35 @@ def test_readme_generalist_table_is_its_card():
             want = [share, f"{diff}, better {better}", specialist, f"{vs.split(' (')[0]}, better {vs_better}"]
             got = rows[constellation]
             assert got == want, f"README's {name} row {constellation} differs from {card.name}: {got} != {want}"
+
+
+def finetune_card_shares(card: Path) -> dict:
+    """``{"Ring-6": (its share, ring6's share), "String-6": ...}`` of a scenario fine-tune's card."""
+    out, section = {}, None
+    for line in card.read_text().splitlines():
+        m = re.match(r"^## (\S+) under ", line)
+        if m:
+            section = m.group(1)
+        elif section and line.startswith("| **"):
+            mine = _cells(line)[2]
+        elif section and line.startswith("| `ring6`"):
+            out[section] = (mine, _cells(line)[2])
+    return out
+
+
+def test_readme_finetune_table_is_their_cards():
+    """The README's table of the scenario fine-tunes gives each card's held-out shares (and ring6's)."""
+    assert FINETUNES, "no scenario fine-tune shipped"
+    rows = {}
+    for line in README.read_text().splitlines():
+        m = re.match(r"^\| \[`(ring6-[a-z-]+)`\]\(tipcue/policies/trained/", line)
+        if m and m.group(1) != "ring6-mlp":  # the former ring6, in the specialists' table
+            rows[m.group(1)] = _cells(line)[2:]
+    assert sorted(rows) == sorted(c.stem for c in FINETUNES), "README's fine-tune table and the shipped cards differ"
+    for card in FINETUNES:
+        shares = finetune_card_shares(card)
+        want = [f"{shares[c][0]} ({shares[c][1]})" for c in ("Ring-6", "String-6")]  # _cells drops the bold
+        assert rows[card.stem] == want, f"README's {card.stem} row differs from its card: {rows[card.stem]} != {want}"
 
 
 def test_readme_policy_shares_are_the_model_cards():

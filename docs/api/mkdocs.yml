@@ -47,6 +47,10 @@ nav:
       - string3: policies/string3.md
       - string6: policies/string6.md
       - general: policies/general.md
+      - ring6-hotspots: policies/ring6-hotspots.md
+      - ring6-cities: policies/ring6-cities.md
+      - ring6-ground: policies/ring6-ground.md
+      - ring6-los: policies/ring6-los.md
   - Training scripts: train.md
   - API reference:
       - api/index.md
