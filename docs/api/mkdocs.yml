@@ -51,6 +51,7 @@ nav:
       - ring6-cities: policies/ring6-cities.md
       - ring6-ground: policies/ring6-ground.md
       - ring6-los: policies/ring6-los.md
+      - ring6-lossy: policies/ring6-lossy.md
   - Training scripts: train.md
   - API reference:
       - api/index.md
