@@ -2,21 +2,15 @@
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
 import numpy as np
 
 import tipcue
 
-ROOT = Path(__file__).resolve().parent.parent
+from scripts import load_script
 
 
 def _module():
-    spec = importlib.util.spec_from_file_location("claims_experiment", ROOT / "bench" / "claims_experiment.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script("bench/claims_experiment.py")
 
 
 def _brute_force(sim, sat: int, targets: np.ndarray) -> np.ndarray:

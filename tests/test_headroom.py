@@ -2,19 +2,13 @@
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
 import pytest
 
-ROOT = Path(__file__).resolve().parent.parent
+from scripts import load_script
 
 
 def _module():
-    spec = importlib.util.spec_from_file_location("headroom", ROOT / "bench" / "headroom.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script("bench/headroom.py")
 
 
 def test_ceiling_and_headroom_taken_by_hand():

@@ -2,24 +2,19 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import math
-from pathlib import Path
 
 import pytest
 
 from tipcue.argtypes import key_value
 from tipcue.env.config import EnvConfig
 
-ROOT = Path(__file__).resolve().parent.parent
+from scripts import load_script
 
 
 def _study():
-    spec = importlib.util.spec_from_file_location("scenario_study", ROOT / "bench" / "scenario_study.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script("bench/scenario_study.py")
 
 
 def test_every_condition_reads_back_as_its_own_fields():

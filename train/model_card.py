@@ -126,13 +126,16 @@ def card(name: str, bc: dict, run_dir: Path, evaluation: dict, notes: str = "", 
                      f"{st['share_of_reference_pct']:.1f} % | {diff} | {better} |")
     lines += ["", f"Share of {ref}: **{s['share_of_reference_pct']:.1f} %** (the project's goal for the best Ring-6 "
               "policy is 110 %).", ""]
+    return _with_notes_and_limits(lines, notes, (
+        f"Trained on {constellation.capitalize()}-{sats}; it runs on any constellation and S (every satellite "
+        "decides from its own observation). It is a research baseline for the paper's problem, not a flight policy."))
+
+
+def _with_notes_and_limits(lines: list[str], notes: str, limits: str) -> str:
+    """A card's text: ``lines``, the hand-written ``notes`` if any, then its intended use and limits."""
     if notes:
         lines += [notes.strip(), ""]
-    lines += ["## Intended use and limits", "",
-              f"Trained on {constellation.capitalize()}-{sats}; it runs on any constellation and S (every satellite "
-              "decides from its own observation). It is a research baseline for the paper's problem, not a flight "
-              "policy.", ""]
-    return "\n".join(lines)
+    return "\n".join(lines + ["## Intended use and limits", "", limits, ""])
 
 
 def _paired(rows, a: str, b: str) -> dict:
@@ -206,13 +209,10 @@ def finetune_card(name: str, condition: str, run_dir: Path, evaluations: dict, b
         d = _paired(rows, mine, base)
         lines += ["", f"Against `{base}` on the same episodes: {d['mean']:+.1f} ± {d['se']:.1f} (s.e.), "
                   f"{d['share_pct']:.1f} % of its reward, better in {d['better']}/{d['n']}.", ""]
-    if notes:
-        lines += [notes.strip(), ""]
-    lines += ["## Intended use and limits", "",
-              f"Fine-tuned for `{condition}` on 6-satellite rings and strings; it runs on any constellation, S and "
-              "condition (every satellite decides from its own observation). The condition study, with the other "
-              "policies: docs/scenarios.md. A research baseline, not a flight policy.", ""]
-    return "\n".join(lines)
+    return _with_notes_and_limits(lines, notes, (
+        f"Fine-tuned for `{condition}` on 6-satellite rings and strings; it runs on any constellation, S and "
+        "condition (every satellite decides from its own observation). The condition study, with the other "
+        "policies: docs/scenarios.md. A research baseline, not a flight policy."))
 
 
 def shipped_table(names: list[str], eval_dir: Path) -> str:
