@@ -50,6 +50,7 @@ nav:
       - ring6-hotspots: policies/ring6-hotspots.md
       - ring6-cities: policies/ring6-cities.md
       - ring6-ground: policies/ring6-ground.md
+      - ring6-land: policies/ring6-land.md
       - ring6-los: policies/ring6-los.md
       - ring6-lossy: policies/ring6-lossy.md
   - Training scripts: train.md
