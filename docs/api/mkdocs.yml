@@ -52,6 +52,7 @@ nav:
       - ring6-ground: policies/ring6-ground.md
       - ring6-land: policies/ring6-land.md
       - ring6-los: policies/ring6-los.md
+      - ring6-los-relay-latency: policies/ring6-los-relay-latency.md
       - ring6-lossy: policies/ring6-lossy.md
   - Training scripts: train.md
   - API reference:
