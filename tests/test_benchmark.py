@@ -91,6 +91,34 @@ def test_resume_skips_finished_cells(tmp_path, monkeypatch):
     assert fourth.ran == 2 and {c.n_satellites for c in played} == {3}
 
 
+def test_a_compressed_table_is_read_and_resumed_from(tmp_path, monkeypatch):
+    """A results.csv.gz committed alone (docs/data/bench-full/) reads as the table it packs, and a run
+    into its directory unpacks it, skips its cells and appends only the new ones."""
+    import gzip
+
+    grid = Grid(policies=("random", "greedy"), sats=(1,), **TINY)
+    run_grid(grid, tmp_path, jobs=1, progress=False)
+    path = tmp_path / "results.csv"
+    plain = path.read_bytes()
+    rows = ResultsTable(tmp_path).rows()
+    (tmp_path / "results.csv.gz").write_bytes(gzip.compress(plain))
+    path.unlink()
+    packed = ResultsTable(tmp_path).rows()
+    assert [r["cell_id"] for r in packed] == [r["cell_id"] for r in rows] and len(rows) == 2
+    for a, b in zip(packed, rows):
+        _same(a, b)
+    assert ResultsTable(tmp_path).finished() == {c.cell_id for c in grid.cells()}
+
+    played = []
+    real = runner_mod.run_cell
+    monkeypatch.setattr(runner_mod, "run_cell", lambda cell, reuse=None: played.append(cell) or real(cell, reuse))
+    bigger = Grid(policies=("random", "greedy"), sats=(1, 2), **TINY)
+    summary = run_grid(bigger, tmp_path, jobs=1, progress=False)
+    assert (summary.ran, summary.skipped) == (2, 2) and {c.n_satellites for c in played} == {2}
+    assert path.read_bytes().startswith(plain)  # the packed rows first, unchanged, then the new ones
+    assert len(ResultsTable(tmp_path).rows()) == 4
+
+
 def test_a_cell_reruns_to_the_same_result(tmp_path):
     cell = Cell("random", "string", 3, 2000.0, "free", 4, 0.1)
     other = Cell("greedy", "string", 3, 2000.0, "free", 4, 0.1)

@@ -18,7 +18,8 @@ DESCRIPTION = """\
 Benchmark policies over a grid of episodes: policy x constellation (ring|string) x S x rate x comm
 (free|none) x seed, episodes in parallel over processes, with a progress bar. Results are appended to
 OUT/results.csv (one row per episode) and OUT/details/: a rerun skips finished episodes (resumable),
-and an episode's metrics are identical when rerun with its seed. Then the paper's Table 2 and Figures
+and an episode's metrics are identical when rerun with its seed. A results.csv.gz alone in OUT (a
+table committed compressed) is read in its place, and unpacked beside it when more cells run. Then the paper's Table 2 and Figures
 3-9 analogues are written (PNG + Markdown/CSV) and its claims are checked and printed.
 
 Grids: the default is the paper's (4 baselines x ring|string x S in 1,2,3,6,12,24,36 x rate in
@@ -103,7 +104,7 @@ def run(args) -> int:
     grid = grid_from_args(args)
     out = Path(args.out) if args.out else Path("out") / ("bench-quick" if args.quick else "bench-paper")
     if args.list:
-        done = ResultsTable(out).finished() if (out / "results.csv").exists() else set()
+        done = ResultsTable(out).finished()
         cells = grid.cells()
         print(grid.describe())
         print(f"{sum(c.cell_id in done for c in cells)}/{len(cells)} done in {out}")

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import gzip
 import hashlib
 import json
 import math
@@ -36,6 +37,8 @@ from ..policies import config_for, make_policy
 from .grid import Cell, Grid
 
 RESULTS_FILE = "results.csv"
+#: A results table committed compressed (docs/data/bench-full/): read when results.csv is absent.
+RESULTS_ARCHIVE = RESULTS_FILE + ".gz"
 DETAILS_DIR = "details"
 SCHEMA_VERSION = 1
 
@@ -232,19 +235,31 @@ def _decode(column: str, text: str):
 
 
 class ResultsTable:
-    """``results.csv`` under ``out_dir``: read the finished cells, append new ones safely."""
+    """``results.csv`` under ``out_dir``: read the finished cells, append new ones safely.
+
+    Where only ``results.csv.gz`` lies there (a table committed compressed), it is read instead, and
+    running more cells into ``out_dir`` first unpacks it to ``results.csv``."""
 
     def __init__(self, out_dir):
         self.out_dir = Path(out_dir)
         self.path = self.out_dir / RESULTS_FILE
+        self.archive = self.out_dir / RESULTS_ARCHIVE
         self.details_dir = self.out_dir / DETAILS_DIR
+
+    def _open(self):
+        if self.path.exists():
+            return self.path.open(newline="")
+        return gzip.open(self.archive, "rt", newline="")
+
+    def exists(self) -> bool:
+        return self.path.exists() or self.archive.exists()
 
     def rows(self) -> list[dict]:
         """Every complete, well-formed row (a truncated last line of an interrupted run is skipped)."""
-        if not self.path.exists():
+        if not self.exists():
             return []
         out = []
-        with self.path.open(newline="") as fh:
+        with self._open() as fh:
             reader = csv.reader(fh)
             header = next(reader, None)
             if header is None:
@@ -275,6 +290,9 @@ class ResultsTable:
     def _prepare(self) -> None:
         self.out_dir.mkdir(parents=True, exist_ok=True)
         self.details_dir.mkdir(exist_ok=True)
+        if not self.path.exists() and self.archive.exists():
+            with gzip.open(self.archive, "rb") as src, self.path.open("wb") as dst:
+                dst.write(src.read())
         if not self.path.exists() or self.path.stat().st_size == 0:
             with self.path.open("w", newline="") as fh:
                 csv.writer(fh).writerow(COLUMNS)
