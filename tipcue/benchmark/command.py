@@ -19,8 +19,9 @@ Benchmark policies over a grid of episodes: policy x constellation (ring|string)
 (free|none) x seed, episodes in parallel over processes, with a progress bar. Results are appended to
 OUT/results.csv (one row per episode) and OUT/details/: a rerun skips finished episodes (resumable),
 and an episode's metrics are identical when rerun with its seed. A results.csv.gz alone in OUT (a
-table committed compressed) is read in its place, and unpacked beside it when more cells run. Then the paper's Table 2 and Figures
-3-9 analogues are written (PNG + Markdown/CSV) and its claims are checked and printed.
+table committed compressed) is read in its place, and unpacked beside it when more cells run. Then
+the paper's Table 2 and Figures 3-9 analogues are written (PNG + Markdown/CSV) and its claims are
+checked and printed.
 
 Grids: the default is the paper's (4 baselines x ring|string x S in 1,2,3,6,12,24,36 x rate in
 100,250,500,1000 x free|none x seeds 0,1,2, 15-orbit episodes: 1344 episodes, many hours on 2 cores);

@@ -467,9 +467,10 @@ def _main_orbits(rows):
 
 def build_report(out_dir, figures_dir=None, focus: str = "greedy", reference: str = "greedy",
                  main_orbits: float | None = None, also_references=()) -> Report:
-    """Read ``out_dir/results.csv`` (or its committed ``results.csv.gz``); write figures (PNG) to ``figures_dir`` (default ``out_dir/figures``)
-    and tables (Markdown + CSV) to ``out_dir``; return them with the claims checks. Table 2 is relative
-    to ``reference``, and again to each of ``also_references`` (``table2_NAME`` / ``table2b_NAME``)."""
+    """Read ``out_dir/results.csv`` (or its committed ``results.csv.gz``); write figures (PNG) to
+    ``figures_dir`` (default ``out_dir/figures``) and tables (Markdown + CSV) to ``out_dir``; return them
+    with the claims checks. Table 2 is relative to ``reference``, and again to each of
+    ``also_references`` (``table2_NAME`` / ``table2b_NAME``)."""
     out_dir = Path(out_dir)
     table = ResultsTable(out_dir)
     all_rows = table.rows()

@@ -23,6 +23,7 @@ import json
 import math
 import multiprocessing
 import os
+import shutil
 import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from pathlib import Path
@@ -292,7 +293,7 @@ class ResultsTable:
         self.details_dir.mkdir(exist_ok=True)
         if not self.path.exists() and self.archive.exists():
             with gzip.open(self.archive, "rb") as src, self.path.open("wb") as dst:
-                dst.write(src.read())
+                shutil.copyfileobj(src, dst)
         if not self.path.exists() or self.path.stat().st_size == 0:
             with self.path.open("w", newline="") as fh:
                 csv.writer(fh).writerow(COLUMNS)
